@@ -1,0 +1,49 @@
+# Set-up and everyday commands. Every target that needs the virtual environment depends on `install`.
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+TORCH   := torch==2.13.0
+export OMP_WAIT_POLICY ?= PASSIVE
+export MUJOCO_GL ?= egl
+
+.PHONY: install test soak demo report ui bench lint clean
+
+install: $(STAMP)
+
+# CPU torch first (this machine's disk holds torch 2.13.0, so pip takes it from there instead of
+# downloading a CUDA build), then the package editable with its extras. Re-runs only when
+# pyproject.toml changes.
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q $(TORCH)
+	$(BIN)/python -m pip install -q -e ".[dev,ray]"
+	touch $(STAMP)
+
+test: install
+	$(BIN)/pytest -q -m "not soak"
+
+soak: install
+	$(BIN)/pytest -q -m soak
+
+demo: install
+	$(BIN)/caiman sweep smoke
+	$(BIN)/caiman report smoke
+
+report: install
+	$(BIN)/caiman report --all
+
+ui: install
+	$(BIN)/caiman ui
+
+bench: install
+	$(BIN)/caiman bench env
+	$(BIN)/caiman bench cai
+
+lint: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

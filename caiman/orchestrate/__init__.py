@@ -1,0 +1,1 @@
+"""Sweeps: expanding experiments into runs, scheduling and executing them."""

@@ -1,0 +1,212 @@
+"""Experiment + profile + overrides -> the list of fully resolved RunSpecs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from caiman.catalog import Catalog
+from caiman.errors import SpecError
+from caiman.overrides import apply, split_by_section
+from caiman.spec import ExperimentSpec, ProfileSpec, RunSpec, TrainSpec
+
+DEFAULT_PROFILE = "paper"
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One set of dotted overrides and where it came from (for error messages)."""
+
+    source: str
+    sets: dict[str, Any]
+
+
+def resolve_run(
+    catalog: Catalog,
+    *,
+    experiment: str,
+    profile: str,
+    task: str,
+    method: str,
+    seed: int,
+    layers: list[Layer],
+    iterations: int | None = None,
+    variant: str | None = None,
+    residual_from: str | None = None,
+    residual_alias: str = "latest",
+) -> RunSpec:
+    """Load task and method, fill the task's w1, apply the layers in order, and validate the run."""
+    task_spec = catalog.task(task)
+    method_spec = catalog.method(method)
+    if method_spec.w1 is None:
+        method_spec = method_spec.model_copy(update={"w1": task_spec.w1})
+    train = TrainSpec() if iterations is None else TrainSpec(iterations=iterations)
+    for layer in layers:
+        parts = split_by_section(layer.sets, layer.source)
+        task_spec = apply(task_spec, parts["task"], layer.source, "task")
+        method_spec = apply(method_spec, parts["method"], layer.source, "method")
+        train = apply(train, parts["train"], layer.source, "train")
+    try:
+        return RunSpec(
+            experiment=experiment,
+            profile=profile,
+            variant=variant or method,
+            seed=seed,
+            task=task_spec,
+            method=method_spec,
+            train=train,
+            residual_from=residual_from,
+            residual_alias=residual_alias,
+        )
+    except ValueError as err:  # pydantic's ValidationError is a ValueError
+        msg = str(err).splitlines()
+        raise SpecError(f"{experiment}: {task} x {method}", msg[-1].strip() if msg else str(err)) from None
+
+
+def resolve_profile(
+    catalog: Catalog, exp: ExperimentSpec, name: str, source: str
+) -> tuple[list[Layer], ProfileSpec]:
+    """The registry's profile merged with the experiment's own entry of the same name."""
+    known = set(catalog.names("profiles")) | set(exp.profiles)
+    if name not in known:
+        raise SpecError("--profile", f"unknown profile {name!r}; known: {', '.join(sorted(known))}")
+    layers: list[Layer] = []
+    merged = ProfileSpec()
+    if name in catalog.names("profiles"):
+        base = catalog.profile(name)
+        layers.append(Layer(catalog.source("profiles", name), base.set))
+        merged = base
+    own = exp.profiles.get(name)
+    if own is not None:
+        layers.append(Layer(source, own.set))
+        merged = merged.model_copy(
+            update={
+                "seeds": own.seeds if own.seeds is not None else merged.seeds,
+                "iterations": own.iterations if own.iterations is not None else merged.iterations,
+            }
+        )
+    return layers, merged
+
+
+def expand(
+    catalog: Catalog,
+    experiment: str,
+    profile: str | None = None,
+    cli_sets: dict[str, Any] | None = None,
+) -> list[RunSpec]:
+    """Every RunSpec of an experiment under a profile (default: the experiment's), group x task x method x seed."""
+    exp = catalog.experiment(experiment)
+    profile = profile or exp.default_profile
+    source = catalog.source("experiments", experiment)
+    _check_names(catalog, exp, source)
+    profile_layers, prof = resolve_profile(catalog, exp, profile, source)
+    seeds = prof.seeds if prof.seeds is not None else exp.seeds
+    runs: list[RunSpec] = []
+    for gi, group in enumerate(exp.groups):
+        layers = [Layer(source, exp.set), Layer(f"{source}: groups[{gi}]", group.set), *profile_layers]
+        if cli_sets:
+            layers.append(Layer("--set", cli_sets))
+        for task in group.tasks:
+            iterations = _iterations(exp, prof, task)
+            for method in group.methods:
+                for seed in seeds:
+                    runs.append(
+                        resolve_run(
+                            catalog,
+                            experiment=exp.name,
+                            profile=profile,
+                            task=task,
+                            method=method,
+                            seed=seed,
+                            layers=layers,
+                            iterations=iterations,
+                            variant=group.variant,
+                            residual_from=group.residual_from,
+                        )
+                    )
+    seen: dict[str, RunSpec] = {}
+    for run in runs:
+        if run.hash in seen:
+            raise SpecError(
+                source, f"runs {seen[run.hash].run_name} and {run.run_name} resolve to the same spec"
+            )
+        seen[run.hash] = run
+    return runs
+
+
+def _iterations(exp: ExperimentSpec, prof: ProfileSpec, task: str) -> int | None:
+    if isinstance(prof.iterations, int):
+        return prof.iterations
+    if isinstance(prof.iterations, dict) and task in prof.iterations:
+        return prof.iterations[task]
+    return exp.iterations.get(task)
+
+
+def _check_names(catalog: Catalog, exp: ExperimentSpec, source: str) -> None:
+    tasks, methods = set(catalog.names("tasks")), set(catalog.names("methods"))
+    used_tasks: set[str] = set()
+    for gi, group in enumerate(exp.groups):
+        for ti, t in enumerate(group.tasks):
+            if t not in tasks:
+                raise SpecError(
+                    source,
+                    f"unknown task {t!r}; known: {', '.join(sorted(tasks))}",
+                    f"groups[{gi}].tasks[{ti}]",
+                )
+            used_tasks.add(t)
+        for mi, m in enumerate(group.methods):
+            if m not in methods:
+                raise SpecError(
+                    source,
+                    f"unknown method {m!r}; known: {', '.join(sorted(methods))}",
+                    f"groups[{gi}].methods[{mi}]",
+                )
+        if group.residual_from is not None and group.residual_from not in tasks:
+            raise SpecError(
+                source,
+                f"unknown task {group.residual_from!r}; known: {', '.join(sorted(tasks))}",
+                f"groups[{gi}].residual_from",
+            )
+    iteration_maps = [("iterations", exp.iterations)] + [
+        (f"profiles.{n}.iterations", p.iterations)
+        for n, p in exp.profiles.items()
+        if isinstance(p.iterations, dict)
+    ]
+    for where, mapping in iteration_maps:
+        for t in mapping:
+            if t not in used_tasks:
+                raise SpecError(
+                    source, f"task {t!r} is in no group; tasks here: {', '.join(sorted(used_tasks))}", where
+                )
+
+
+def resolve_single(
+    catalog: Catalog,
+    task: str,
+    method: str,
+    seed: int,
+    profile: str = DEFAULT_PROFILE,
+    cli_sets: dict[str, Any] | None = None,
+) -> RunSpec:
+    """One ad-hoc run (`caiman run`) outside any experiment: registry profile, then --set."""
+    if profile not in catalog.names("profiles"):
+        raise SpecError(
+            "--profile", f"unknown profile {profile!r}; known: {', '.join(catalog.names('profiles'))}"
+        )
+    prof = catalog.profile(profile)
+    layers = [Layer(catalog.source("profiles", profile), prof.set)]
+    if cli_sets:
+        layers.append(Layer("--set", cli_sets))
+    iterations = prof.iterations if isinstance(prof.iterations, int) else None
+    if isinstance(prof.iterations, dict):
+        iterations = prof.iterations.get(task)
+    return resolve_run(
+        catalog,
+        experiment="adhoc",
+        profile=profile,
+        task=task,
+        method=method,
+        seed=seed,
+        layers=layers,
+        iterations=iterations,
+    )

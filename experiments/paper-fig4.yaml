@@ -1,0 +1,10 @@
+# Paper Fig. 4: success rate of every method on the three pushing tasks, 3 seeds each.
+description: Fig. 4 - six methods on single_object, single_wall and multi_wall, 3 seeds (54 runs).
+seeds: [0, 1, 2]
+groups:
+  - tasks: [single_object, single_wall, multi_wall]
+    methods: [heuristics, cai_kinematic, cai_learned, rnd_full, rnd_object, caiman]
+iterations:
+  single_object: 1500
+  single_wall: 1500
+  multi_wall: 2000

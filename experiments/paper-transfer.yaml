@@ -1,0 +1,15 @@
+# Paper Fig. 8: the random-target wall task learnt with a residual trained from scratch against one
+# initialised from the registered single_wall residual (residual-single_wall@latest) and fine-tuned.
+# The pretrained runs need that model: run paper-fig4 (or smoke) first, or `caiman transfer`.
+description: Fig. 8 - CAIMAN on single_wall_random_target, from scratch vs. pretrained residual, 3 seeds.
+seeds: [0, 1, 2]
+groups:
+  - tasks: [single_wall_random_target]
+    methods: [caiman]
+    variant: caiman-scratch
+  - tasks: [single_wall_random_target]
+    methods: [caiman]
+    variant: caiman-pretrained
+    residual_from: single_wall
+iterations:
+  single_wall_random_target: 1500

@@ -1,0 +1,15 @@
+# Ablation: CAI from the kinematic prior alone (no learned part). Same CAI settings as caiman.yaml.
+description: CAI from the kinematic prior only (ablation).
+label: CAI-kinematic
+bonus: cai
+dynamics: kinematic
+K: 64
+action_deviation: [0.3, 0.3, 0.4]
+sigma: 1.6
+eps_p: 0.75
+w1: null
+w2b: 40.0
+w3: -5.0e-3
+alpha1: 12.0e-5
+alpha2: 1.5e-6
+noise_beta: 0.5

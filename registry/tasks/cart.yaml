@@ -1,0 +1,25 @@
+# Cart (paper Fig. 7): the single_object layout with the box replaced by a cart on two fixed
+# wheels (rear) and two casters (front). It rolls easily along its x axis (rolling_friction) and
+# resists sideways motion (friction, the fixed wheels' lateral grip): asymmetric dynamics that the
+# kinematic prior, derived for a symmetric object, does not know about.
+description: Push a cart with two fixed wheels and two casters to a fixed target.
+robot: planar
+object:
+  kind: cart
+  size: [0.55, 0.55, 0.5]
+  mass: 5.5
+  friction: 0.8
+  rolling_friction: 0.03
+target: {kind: fixed, xy: [4.0, 0.0]}
+robot_init: {x: [-0.5, 0.5], y: [-0.5, 0.5], yaw: [-3.14159, 3.14159]}
+object_init: {x: [1.3, 1.7], y: [-0.3, 0.3], yaw: [-0.4, 0.4]}
+hl_dt: 0.2
+ll_dt: 0.02
+physics_dt: 0.01
+episode_s: 20.0
+success_threshold: 0.3
+w1: 15.0          # single_object layout
+randomization:
+  object_mass: [4.5, 6.5]
+  object_friction: [0.6, 1.0]
+command_limits: {vx: 1.0, vy: 0.6, wz: 1.2}

@@ -1,0 +1,24 @@
+# Random-target wall task (paper Fig. 8): single_wall with the target drawn at every reset in an
+# area behind the wall. Used to test transfer of the residual dynamics learnt on single_wall.
+description: single_wall with the target sampled in an area behind the wall.
+robot: planar
+object:
+  kind: box
+  size: [0.55, 0.55, 0.5]
+  mass: 5.5
+  friction: 0.4
+walls:
+  - {x: 3.0, y: 0.0, yaw: 1.5708, length: 1.6, thickness: 0.1, height: 0.5}
+target: {kind: area, x: [4.0, 5.0], y: [-1.0, 1.0]}
+robot_init: {x: [-0.5, 0.5], y: [-0.5, 0.5], yaw: [-3.14159, 3.14159]}
+object_init: {x: [1.3, 1.7], y: [-0.3, 0.3], yaw: [-0.4, 0.4]}
+hl_dt: 0.2
+ll_dt: 0.02
+physics_dt: 0.01
+episode_s: 20.0
+success_threshold: 0.3
+w1: 40.0          # Table II, wall tasks
+randomization:
+  object_mass: [4.5, 6.5]
+  object_friction: [0.3, 0.5]
+command_limits: {vx: 1.0, vy: 0.6, wz: 1.2}

@@ -1,0 +1,192 @@
+"""The CLI: list, show, --version, user catalogs, and one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from caiman import __version__
+
+from .conftest import REPO
+
+
+def test_version(cli) -> None:
+    res = cli("--version")
+    assert res.code == 0 and res.out.strip() == f"caiman {__version__}"
+
+
+def test_list_shows_the_catalog(cli) -> None:
+    res = cli("list")
+    assert res.code == 0
+    kinds = [line.split()[0] for line in res.out.splitlines()]
+    assert kinds.count("task") == 5 and kinds.count("method") == 6 and kinds.count("experiment") == 4
+
+
+def test_show_paper_fig4(cli) -> None:
+    res = cli("show", "paper-fig4")
+    assert res.code == 0, res.err
+    rows = [line for line in res.out.splitlines() if line.startswith("│")]
+    assert len(rows) == 54
+    hashes = {row.split("│")[-2].strip() for row in rows}
+    assert len(hashes) == 54 and all(len(h) == 12 for h in hashes)
+
+
+def test_show_with_profile_and_set(cli) -> None:
+    res = cli("show", "paper-fig4", "--profile", "smoke", "--set", "train.num_envs=32")
+    rows = [line.split("│") for line in res.out.splitlines() if line.startswith("│")]
+    assert res.code == 0 and len(rows) == 18  # the smoke profile has one seed
+    assert {r[6].strip() for r in rows} == {"32"}
+
+
+def _write(path: Path, data) -> Path:
+    path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
+    return path
+
+
+def test_user_registry_adds_and_shadows(cli, user_registry: Path, monkeypatch) -> None:
+    task = yaml.safe_load((REPO / "registry/tasks/single_object.yaml").read_text())
+    _write(
+        user_registry / "tasks" / "near_target.yaml", {**task, "target": {"kind": "fixed", "xy": [2.5, 0.0]}}
+    )
+    _write(
+        user_registry / "experiments" / "mine.yaml",
+        {
+            "seeds": [3],
+            "groups": [{"tasks": ["near_target"], "methods": ["caiman"]}],
+        },
+    )
+    res = cli("--registry", str(user_registry), "show", "mine")
+    assert res.code == 0, res.err
+    assert "near_target" in res.out
+    monkeypatch.setenv("CAIMAN_REGISTRY", str(user_registry))
+    res = cli("list")
+    assert "near_target" in res.out and "mine" in res.out
+    # a path to an experiment YAML works too
+    res = cli("show", str(user_registry / "experiments" / "mine.yaml"))
+    assert res.code == 0 and "near_target" in res.out
+
+
+BAD_CASES = [
+    (
+        "malformed YAML",
+        {"tasks/broken.yaml": "object: [1, 2\n"},
+        ["show", "exp.yaml"],
+        ["broken.yaml", "malformed YAML", "line"],
+    ),
+    (
+        "wrong type",
+        {"tasks/broken.yaml": "@task:success_threshold=abc"},
+        ["show", "exp.yaml"],
+        ["broken.yaml", "success_threshold", "valid number"],
+    ),
+    (
+        "unknown field",
+        {"tasks/broken.yaml": "@task:colour=red"},
+        ["show", "exp.yaml"],
+        ["broken.yaml", "colour", "unknown field", "allowed:"],
+    ),
+    (
+        "nested unknown field",
+        {"tasks/broken.yaml": "@task:object.colour=red"},
+        ["show", "exp.yaml"],
+        ["broken.yaml", "object.colour", "allowed: friction, kind, mass"],
+    ),
+    (
+        "out of range",
+        {"tasks/broken.yaml": "@task:object.mass=-1"},
+        ["show", "exp.yaml"],
+        ["broken.yaml", "object.mass", "greater than 0"],
+    ),
+    (
+        "unknown task",
+        {},
+        ["show", "exp-unknown-task.yaml"],
+        ["exp-unknown-task.yaml", "groups[0].tasks[0]", "unknown task 'nope'", "known: cart"],
+    ),
+    (
+        "unknown method",
+        {},
+        ["show", "exp-unknown-method.yaml"],
+        ["groups[0].methods[0]", "unknown method 'magic'", "known: cai_kinematic"],
+    ),
+    ("unknown experiment", {}, ["show", "no-such-experiment"], ["unknown experiment", "known: paper-cart"]),
+    ("missing experiment file", {}, ["show", "does/not/exist.yaml"], ["does/not/exist.yaml", "no such file"]),
+    (
+        "bad --set value",
+        {},
+        ["show", "smoke", "--set", "train.num_envs=-4"],
+        ["--set", "train.num_envs", "greater than 0"],
+    ),
+    (
+        "bad --set field",
+        {},
+        ["show", "smoke", "--set", "method.sigmaa=1"],
+        ["--set", "method.sigmaa", "unknown field", "allowed:"],
+    ),
+    ("bad --set syntax", {}, ["show", "smoke", "--set", "train.num_envs"], ["--set", "key=value"]),
+    (
+        "unknown profile",
+        {},
+        ["show", "smoke", "--profile", "huge"],
+        ["--profile", "unknown profile 'huge'", "known: paper, smoke"],
+    ),
+    ("unknown option", {}, ["show", "smoke", "--frobnicate"], ["No such option"]),
+]
+
+
+def _materialise(user_registry: Path, files: dict[str, str]) -> None:
+    base_task = yaml.safe_load((REPO / "registry/tasks/single_object.yaml").read_text())
+    for rel, content in files.items():
+        if content.startswith("@task:"):
+            key, _, value = content[len("@task:") :].partition("=")
+            data = yaml.safe_load(yaml.safe_dump(base_task))
+            node = data
+            *parents, leaf = key.split(".")
+            for p in parents:
+                node = node[p]
+            node[leaf] = yaml.safe_load(value)
+            content = yaml.safe_dump(data)
+        (user_registry / rel).write_text(content)
+    _write(
+        user_registry / "exp.yaml", {"seeds": [0], "groups": [{"tasks": ["broken"], "methods": ["caiman"]}]}
+    )
+    _write(
+        user_registry / "exp-unknown-task.yaml",
+        {"seeds": [0], "groups": [{"tasks": ["nope"], "methods": ["caiman"]}]},
+    )
+    _write(
+        user_registry / "exp-unknown-method.yaml",
+        {"seeds": [0], "groups": [{"tasks": ["cart"], "methods": ["magic"]}]},
+    )
+
+
+@pytest.mark.parametrize("name, files, args, needles", BAD_CASES, ids=[c[0] for c in BAD_CASES])
+def test_bad_input_is_one_line_exit_2(
+    cli, user_registry: Path, monkeypatch, name, files, args, needles
+) -> None:
+    _materialise(user_registry, files)
+    monkeypatch.chdir(user_registry)
+    before = sorted(p.name for p in user_registry.rglob("*"))
+    res = cli("--registry", str(user_registry), *args)
+    assert res.code == 2, (res.out, res.err)
+    lines = res.err.strip().splitlines()
+    assert len(lines) == 1, res.err
+    assert "Traceback" not in res.err and res.out == ""
+    for needle in needles:
+        assert needle in lines[0], f"{needle!r} not in {lines[0]!r}"
+    assert sorted(p.name for p in user_registry.rglob("*")) == before  # nothing written
+
+
+def test_errors_have_no_traceback_in_a_real_process(user_registry: Path) -> None:
+    (user_registry / "tasks" / "broken.yaml").write_text("object: [1, 2\n")
+    exe = Path(sys.executable).with_name("caiman")
+    env = {**os.environ, "CAIMAN_REGISTRY": str(user_registry)}
+    for args in (["show", "nope"], ["show", "smoke", "--set", "train.num_envs=0"], ["list"]):
+        res = subprocess.run([str(exe), *args], capture_output=True, text=True, env=env)
+        assert res.returncode == 2, res
+        assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr

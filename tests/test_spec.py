@@ -1,0 +1,242 @@
+"""Spec models: the shipped catalog validates, hashes are stable and sensitive, overrides validate."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from caiman.catalog import KINDS, Catalog
+from caiman.errors import SpecError
+from caiman.orchestrate.expand import expand
+from caiman.overrides import parse_set_args
+from caiman.spec import MethodSpec, RunSpec, TaskSpec
+
+from .conftest import REPO
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_shipped_yaml_validates(catalog: Catalog, kind: str) -> None:
+    names = catalog.names(kind)
+    assert names, f"no {kind} shipped"
+    for name in names:
+        spec = catalog.load(kind, name)
+        assert spec is not None
+
+
+def test_catalog_counts(catalog: Catalog) -> None:
+    assert catalog.names("tasks") == sorted(
+        ["single_object", "single_wall", "multi_wall", "cart", "single_wall_random_target"]
+    )
+    assert catalog.names("methods") == sorted(
+        ["caiman", "cai_kinematic", "cai_learned", "rnd_full", "rnd_object", "heuristics"]
+    )
+    assert catalog.names("experiments") == sorted(["paper-fig4", "paper-cart", "paper-transfer", "smoke"])
+
+
+def test_table_ii_coefficients(catalog: Catalog) -> None:
+    for name in ("caiman", "cai_kinematic", "cai_learned"):
+        m = catalog.method(name)
+        assert (m.bonus, m.K, m.action_deviation) == ("cai", 64, (0.3, 0.3, 0.4))
+        assert (m.w2b, m.w3, m.alpha1, m.alpha2, m.noise_beta) == (40.0, -5e-3, 12e-5, 1.5e-6, 0.5)
+    assert [catalog.method(n).dynamics for n in ("caiman", "cai_kinematic", "cai_learned")] == [
+        "residual",
+        "kinematic",
+        "learned",
+    ]
+    assert (
+        catalog.method("rnd_full").rnd_state == "full" and catalog.method("rnd_object").rnd_state == "object"
+    )
+    assert catalog.method("rnd_full").w4 == 10.0 and catalog.method("heuristics").w5 == 0.01
+    assert catalog.task("single_object").w1 == 15.0
+    assert catalog.task("single_wall").w1 == catalog.task("multi_wall").w1 == 40.0
+
+
+def test_task_w1_flows_into_the_run(catalog: Catalog) -> None:
+    runs = expand(catalog, "paper-fig4")
+    by_task = {(r.task.name, r.variant): r.method.w1 for r in runs}
+    assert by_task[("single_object", "caiman")] == 15.0
+    assert by_task[("multi_wall", "heuristics")] == 40.0
+    assert expand(catalog, "paper-fig4", cli_sets={"method.w1": 7.0})[0].method.w1 == 7.0
+
+
+def test_paper_fig4_expands_to_54_distinct_runs(catalog: Catalog) -> None:
+    runs = expand(catalog, "paper-fig4")
+    assert len(runs) == 54
+    assert len({r.hash for r in runs}) == 54
+    iterations = {r.task.name: r.train.iterations for r in runs}
+    assert iterations == {"single_object": 1500, "single_wall": 1500, "multi_wall": 2000}
+    assert {r.train.eval_interval for r in runs} == {100} and {r.train.eval_episodes for r in runs} == {800}
+
+
+def test_other_experiments_expand(catalog: Catalog) -> None:
+    assert len(expand(catalog, "paper-cart")) == 18
+    transfer = expand(catalog, "paper-transfer")
+    assert len(transfer) == 6
+    assert sorted({(r.variant, r.residual_from) for r in transfer}) == [
+        ("caiman-pretrained", "single_wall"),
+        ("caiman-scratch", None),
+    ]
+    smoke = expand(catalog, "smoke")
+    assert len(smoke) == 12 and {r.profile for r in smoke} == {"smoke"}
+    assert {r.task.name for r in smoke} == {"single_object", "single_wall"}
+    assert all(r.train.iterations < 50 and r.train.num_envs <= 32 for r in smoke)
+
+
+def test_profiles_change_budgets_not_identity(catalog: Catalog) -> None:
+    paper = expand(catalog, "smoke", profile="paper")
+    smoke = expand(catalog, "smoke")
+    assert paper[0].train.num_envs == 128 and smoke[0].train.num_envs == 16
+    assert {r.hash for r in paper}.isdisjoint({r.hash for r in smoke})
+
+
+_HASH_SCRIPT = (
+    "from caiman.catalog import Catalog; from caiman.orchestrate.expand import expand; "
+    "print(','.join(r.hash for r in expand(Catalog([]), 'paper-fig4')))"
+)
+
+
+def test_hashes_are_stable_across_processes(catalog: Catalog) -> None:
+    here = [r.hash for r in expand(catalog, "paper-fig4")]
+    for seed in ("1", "12345"):
+        env = {**os.environ, "PYTHONHASHSEED": seed}
+        out = subprocess.run(
+            [sys.executable, "-c", _HASH_SCRIPT], env=env, capture_output=True, text=True, check=True, cwd="/"
+        )
+        assert out.stdout.strip().split(",") == here
+
+
+def _leaves(data, path=()):
+    if isinstance(data, dict):
+        for k, v in data.items():
+            yield from _leaves(v, (*path, k))
+    else:
+        yield path, data
+
+
+def _perturbed(value):
+    if isinstance(value, bool):
+        return [not value]
+    if isinstance(value, int):
+        return [value + 1, value * 2 + 3]
+    if isinstance(value, float):
+        return [value * 1.5 + 0.01, value * 0.5]
+    if isinstance(value, str):
+        alternatives = [
+            "full",
+            "object",
+            "kinematic",
+            "learned",
+            "residual",
+            "box",
+            "cart",
+            "go2",
+            "planar",
+            "fixed",
+            "relu",
+            "tanh",
+            "fixed",
+            "latest2",
+        ]
+        return [value + "x", *[a for a in alternatives if a != value]]
+    if isinstance(value, list):
+        if not value:
+            return []
+        return [[*value[:-1], _perturbed(value[-1])[0]]] if not isinstance(value[-1], (list, dict)) else []
+    return []
+
+
+def test_hash_changes_with_every_field(catalog: Catalog) -> None:
+    base = expand(catalog, "paper-transfer")[-1]
+    data = base.model_dump(mode="json")
+    tried, changed = 0, 0
+    for path, value in _leaves(data):
+        if path == ("experiment",):
+            continue
+        for candidate in _perturbed(value):
+            mutated = json.loads(json.dumps(data))
+            node = mutated
+            for key in path[:-1]:
+                node = node[key]
+            node[path[-1]] = candidate
+            try:
+                other = RunSpec.model_validate(mutated)
+            except ValueError:
+                continue
+            tried += 1
+            assert other.hash != base.hash, f"hash ignores {'.'.join(path)}"
+            changed += 1
+            break
+    n_leaves = sum(1 for _ in _leaves(data)) - 1
+    print(f"{tried} of {n_leaves} fields perturbed")
+    assert tried == changed and tried >= 0.9 * n_leaves, f"only {tried} of {n_leaves} fields exercised"
+    same = RunSpec.model_validate({**data, "experiment": "renamed"})
+    assert same.hash == base.hash
+
+
+def test_specs_forbid_unknown_fields_and_are_frozen(catalog: Catalog) -> None:
+    task = catalog.task("single_object")
+    with pytest.raises(ValueError, match="Extra inputs"):
+        TaskSpec.model_validate({**task.model_dump(), "colour": "red"})
+    with pytest.raises(ValueError):
+        task.w1 = 3.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    "update, message",
+    [
+        ({"bonus": "cai", "dynamics": None}, "needs dynamics"),
+        ({"bonus": "rnd", "dynamics": None, "rnd_state": None}, "needs rnd_state"),
+        ({"K": 1}, "greater than or equal to 2"),
+        ({"sigma": 0.0}, "greater than 0"),
+        ({"eps_p": -1.0}, "greater than 0"),
+    ],
+)
+def test_method_validation(catalog: Catalog, update: dict, message: str) -> None:
+    data = {**catalog.method("caiman").model_dump(), **update}
+    with pytest.raises(ValueError, match=message):
+        MethodSpec.model_validate(data)
+
+
+def test_task_timing_must_divide(catalog: Catalog) -> None:
+    data = catalog.task("single_object").model_dump()
+    with pytest.raises(ValueError, match="must divide"):
+        TaskSpec.model_validate({**data, "ll_dt": 0.03})
+    with pytest.raises(ValueError, match="exceeds upper bound"):
+        TaskSpec.model_validate({**data, "robot_init": {"x": [1.0, 0.0], "y": [0, 0]}})
+    assert catalog.task("single_object").episode_steps == 100
+
+
+def test_set_overrides_validate_like_yaml(catalog: Catalog) -> None:
+    runs = expand(catalog, "smoke", cli_sets=parse_set_args(["train.num_envs=64", "method.sigma=0.05"]))
+    assert {r.train.num_envs for r in runs} == {64}
+    assert {r.method.sigma for r in runs if r.method.bonus == "cai"} == {0.05}
+    for bad, needle in [
+        (["train.num_envs=-1"], "train.num_envs"),
+        (["train.nope=1"], "unknown field 'nope'"),
+        (["train.num_envs=abc"], "valid integer"),
+        (["iterations=3"], "must start with"),
+    ]:
+        with pytest.raises(SpecError, match=needle):
+            expand(catalog, "smoke", cli_sets=parse_set_args(bad))
+    with pytest.raises(SpecError, match="conflicts"):
+        parse_set_args(["train.ppo.gamma=0.9", "train.ppo=1"])
+    with pytest.raises(SpecError, match="key=value"):
+        parse_set_args(["train.num_envs"])
+
+
+def test_repo_layout() -> None:
+    for path in (
+        "pyproject.toml",
+        "Makefile",
+        "README.md",
+        ".ci/run",
+        "caiman",
+        "experiments",
+        "registry",
+        "reports",
+    ):
+        assert (REPO / path).exists(), path
