@@ -1,0 +1,333 @@
+"""TaskSpec -> MJCF: ground, planar robot, planar object (box or cart), walls and a target marker.
+
+Everything moves in the plane. Robot and object each have slide-x, slide-y and hinge-yaw joints
+on a body whose x and y are 0, so qpos is the world pose (x, y, yaw). Neither touches the floor
+(contype/conaffinity): a free-jointed box pushed on a plane rocks and hops in MuJoCo, while a
+planar body with its ground friction modelled explicitly stays flat by construction.
+
+Ground friction:
+- box: joint frictionloss mu*m*g on x and y, mu*m*g*r_eff on yaw (r_eff: the footprint's mean
+  distance from its centre, the lever arm of uniformly spread Coulomb friction);
+- cart: Coulomb-like dampers on sites of the cart (velocity actuators with ctrl 0, a high gain and
+  a force range): at the rear axle (two fixed wheels) mu*N across the wheels and rho*N along them;
+  at the front axle (two casters) rho*N in both directions; a small yaw term for the rear wheels
+  turning in opposite directions. N is half the weight on each axle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from xml.sax.saxutils import quoteattr
+
+import mujoco
+import numpy as np
+
+from caiman.spec import ObjectSpec, TaskSpec
+
+GRAVITY = 9.81
+
+# Collision classes: bit 0 (1) is the ground, bit 1 (2) is pushing (robot, object, walls).
+GROUND_BITS = 1
+PUSH_BITS = 2
+
+
+@dataclass(frozen=True)
+class RobotGeometry:
+    """The planar base: a Go2-sized box with velocity actuators in its own frame."""
+
+    size: tuple[float, float, float] = (0.70, 0.31, 0.30)  # length, width, height (m)
+    mass: float = 15.0  # kg
+    z_bottom: float = 0.02  # m, gap under the box (no floor contact anyway)
+    kv_xy: float = 300.0  # N/(m/s)
+    kv_yaw: float = 50.0  # Nm/(rad/s)
+    force_limit: float = 150.0  # N
+    torque_limit: float = 50.0  # Nm
+
+    @property
+    def radius(self) -> float:
+        """Half diagonal of the footprint (m): a circle that contains the robot."""
+        return 0.5 * math.hypot(self.size[0], self.size[1])
+
+
+ROBOT = RobotGeometry()
+
+CART_WHEEL_RADIUS = 0.06  # m
+CART_AXLE_INSET = 0.08  # m, axle distance from the cart's front and rear faces
+CART_V_EPS = 0.02  # m/s, speed at which a cart damper reaches its Coulomb limit
+CART_W_EPS = 0.05  # rad/s, the same for yaw
+
+# Names shared with the env and the low levels.
+ROBOT_JOINTS = ("robot_x", "robot_y", "robot_yaw")
+OBJECT_JOINTS = ("object_x", "object_y", "object_yaw")
+COMMAND_ACTUATORS = ("cmd_vx", "cmd_vy", "cmd_wz")
+CART_DAMPERS = ("cart_rear_lat", "cart_rear_roll", "cart_front_x", "cart_front_y", "cart_yaw")
+SENSOR_ROBOT_OBJECT = "robot_object_contact"
+SENSOR_OBJECT_WALL = "object_wall_contact"
+SENSOR_PUSH_FORCE = ("robot_force_x", "robot_force_y", "robot_torque_z")
+
+
+def footprint_lever_arm(length: float, width: float, n: int = 200) -> float:
+    """Mean distance (m) of a uniform length x width rectangle from its centre."""
+    xs = (np.arange(n) + 0.5) / n - 0.5
+    gx, gy = np.meshgrid(xs * length, xs * width)
+    return float(np.hypot(gx, gy).mean())
+
+
+def object_radius(obj: ObjectSpec) -> float:
+    """Half diagonal of the object's footprint (m)."""
+    return 0.5 * math.hypot(obj.size[0], obj.size[1])
+
+
+def box_frictionloss(obj: ObjectSpec, mass: float, mu: float) -> tuple[float, float, float]:
+    """Joint frictionloss (N, N, Nm) of a planar box of this mass and Coulomb coefficient."""
+    f = mu * mass * GRAVITY
+    return f, f, f * footprint_lever_arm(obj.size[0], obj.size[1])
+
+
+def cart_damper_limits(obj: ObjectSpec, mass: float, mu: float) -> np.ndarray:
+    """Force limits (N, N, N, N, Nm) of the cart dampers, in the order of CART_DAMPERS."""
+    axle_load = 0.5 * mass * GRAVITY
+    rho = obj.rolling_friction
+    half_track = 0.5 * obj.size[1] - 0.05
+    return np.array(
+        [mu * axle_load, rho * axle_load, rho * axle_load, rho * axle_load, rho * axle_load * half_track]
+    )
+
+
+def cart_damper_gains(limits: np.ndarray) -> np.ndarray:
+    """Damper gains kv that reach each limit at CART_V_EPS (CART_W_EPS for yaw)."""
+    eps = np.array([CART_V_EPS] * 4 + [CART_W_EPS])
+    return limits / eps
+
+
+def _box_inertia(mass: float, sx: float, sy: float, sz: float) -> str:
+    ixx = mass * (sy**2 + sz**2) / 12
+    iyy = mass * (sx**2 + sz**2) / 12
+    izz = mass * (sx**2 + sy**2) / 12
+    return f"{ixx:.6g} {iyy:.6g} {izz:.6g}"
+
+
+def _v(*xs: float) -> str:
+    return " ".join(f"{x:.6g}" for x in xs)
+
+
+def _planar_joints(prefix: str, frictionloss: tuple[float, float, float] | None = None) -> str:
+    fl = frictionloss or (0.0, 0.0, 0.0)
+    return (
+        f'<joint name="{prefix}_x" type="slide" axis="1 0 0" frictionloss="{fl[0]:.6g}"/>\n'
+        f'<joint name="{prefix}_y" type="slide" axis="0 1 0" frictionloss="{fl[1]:.6g}"/>\n'
+        f'<joint name="{prefix}_yaw" type="hinge" axis="0 0 1" frictionloss="{fl[2]:.6g}"/>\n'
+    )
+
+
+def _robot_body() -> str:
+    lx, ly, lz = ROBOT.size
+    zc = ROBOT.z_bottom + lz / 2
+    return f"""
+    <body name="robot" pos="0 0 {zc:.6g}">
+      {_planar_joints("robot")}
+      <inertial pos="0 0 0" mass="{ROBOT.mass:.6g}" diaginertia="{_box_inertia(ROBOT.mass, lx, ly, lz)}"/>
+      <geom name="robot_box" type="box" size="{_v(lx / 2, ly / 2, lz / 2)}" material="robot"
+            contype="{PUSH_BITS}" conaffinity="{PUSH_BITS}" friction="0.5 0.005 0.0001"/>
+      <geom name="robot_head" type="box" size="{_v(0.04, ly / 2 - 0.03, 0.05)}"
+            pos="{_v(lx / 2 - 0.045, 0, lz / 2 - 0.045)}" material="robot_head" contype="0" conaffinity="0" mass="0"/>
+      <geom name="robot_stripe" type="box" size="{_v(lx / 2 - 0.12, 0.03, 0.004)}"
+            pos="{_v(-0.06, 0, lz / 2)}" material="robot_head" contype="0" conaffinity="0" mass="0"/>
+      <site name="robot_base" pos="0 0 0" size="0.02"/>
+    </body>"""
+
+
+def _box_object(obj: ObjectSpec) -> str:
+    sx, sy, sz = obj.size
+    fl = box_frictionloss(obj, obj.mass, obj.friction)
+    return f"""
+    <body name="object" pos="0 0 {sz / 2:.6g}">
+      {_planar_joints("object", fl)}
+      <inertial pos="0 0 0" mass="{obj.mass:.6g}" diaginertia="{_box_inertia(obj.mass, sx, sy, sz)}"/>
+      <geom name="object_box" type="box" size="{_v(sx / 2, sy / 2, sz / 2)}" material="box"
+            contype="{PUSH_BITS}" conaffinity="{PUSH_BITS}" friction="0.5 0.005 0.0001"/>
+    </body>"""
+
+
+def _cart_object(obj: ObjectSpec) -> str:
+    sx, sy, sz = obj.size
+    r = CART_WHEEL_RADIUS
+    basket_h = sz - 2 * r
+    x_axle = sx / 2 - CART_AXLE_INSET
+    y_wheel = sy / 2 - 0.05
+    wheels = []
+    for side in (-1, 1):
+        # rear: fixed wheels, axis across the cart
+        wheels.append(
+            f'<geom type="cylinder" size="{_v(r, 0.025)}" pos="{_v(-x_axle, side * y_wheel, r)}" '
+            f'euler="1.5708 0 0" material="wheel" contype="0" conaffinity="0" mass="0"/>'
+        )
+        # front: casters, a smaller wheel under a swivel
+        wheels.append(
+            f'<geom type="cylinder" size="{_v(0.7 * r, 0.02)}" pos="{_v(x_axle, side * y_wheel, 0.7 * r)}" '
+            f'euler="1.5708 0 0" material="wheel" contype="0" conaffinity="0" mass="0"/>'
+        )
+        wheels.append(
+            f'<geom type="cylinder" size="{_v(0.02, r / 2)}" pos="{_v(x_axle, side * y_wheel, 1.5 * r)}" '
+            f'material="metal" contype="0" conaffinity="0" mass="0"/>'
+        )
+    wheel_xml = "\n      ".join(wheels)
+    return f"""
+    <body name="object" pos="0 0 0">
+      {_planar_joints("object")}
+      <inertial pos="0 0 {r + basket_h / 2 + r:.6g}" mass="{obj.mass:.6g}"
+                diaginertia="{_box_inertia(obj.mass, sx, sy, basket_h)}"/>
+      <geom name="object_box" type="box" size="{_v(sx / 2, sy / 2, basket_h / 2)}"
+            pos="{_v(0, 0, 2 * r + basket_h / 2)}" material="cart"
+            contype="{PUSH_BITS}" conaffinity="{PUSH_BITS}" friction="0.5 0.005 0.0001"/>
+      <geom type="box" size="{_v(0.02, sy / 2, 0.02)}" pos="{_v(-sx / 2 + 0.02, 0, 2 * r + basket_h + 0.02)}"
+            material="metal" contype="0" conaffinity="0" mass="0"/>
+      {wheel_xml}
+      <site name="cart_rear_axle" pos="{_v(-x_axle, 0, r)}" size="0.02"/>
+      <site name="cart_front_axle" pos="{_v(x_axle, 0, r)}" size="0.02"/>
+      <site name="cart_centre" pos="0 0 {r:.6g}" size="0.02"/>
+    </body>"""
+
+
+def _cart_actuators(obj: ObjectSpec) -> str:
+    limits = cart_damper_limits(obj, obj.mass, obj.friction)
+    gains = cart_damper_gains(limits)
+    sites_gears = (
+        ("cart_rear_axle", "0 1 0 0 0 0"),
+        ("cart_rear_axle", "1 0 0 0 0 0"),
+        ("cart_front_axle", "1 0 0 0 0 0"),
+        ("cart_front_axle", "0 1 0 0 0 0"),
+        ("cart_centre", "0 0 0 0 0 1"),
+    )
+    lines = []
+    for name, (site, gear), f, kv in zip(CART_DAMPERS, sites_gears, limits, gains, strict=True):
+        lines.append(
+            f'<general name="{name}" site="{site}" gear="{gear}" gainprm="0" biastype="affine" '
+            f'biasprm="0 0 {-kv:.6g}" ctrllimited="false" forcelimited="true" '
+            f'forcerange="{_v(-f, f)}"/>'
+        )
+    return "\n    ".join(lines)
+
+
+def _walls(task: TaskSpec) -> str:
+    out = []
+    for i, w in enumerate(task.walls):
+        out.append(
+            f'<geom name="wall{i}" type="box" size="{_v(w.length / 2, w.thickness / 2, w.height / 2)}" '
+            f'pos="{_v(w.x, w.y, w.height / 2)}" euler="0 0 {w.yaw:.6g}" material="wall" '
+            f'contype="{PUSH_BITS}" conaffinity="{PUSH_BITS}" friction="0.5 0.005 0.0001"/>'
+        )
+    return "\n    ".join(out)
+
+
+def _target_area(task: TaskSpec) -> str:
+    if task.target.kind != "area":
+        return ""
+    (x0, x1), (y0, y1) = task.target.x, task.target.y
+    return (
+        f'<geom name="target_area" type="box" size="{_v((x1 - x0) / 2, (y1 - y0) / 2, 0.002)}" '
+        f'pos="{_v((x0 + x1) / 2, (y0 + y1) / 2, 0.002)}" material="target_area" contype="0" conaffinity="0"/>'
+    )
+
+
+def scene_bounds(task: TaskSpec, margin: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) corners in the plane of the start ranges' centres, the walls and the target (area)."""
+    pts = [
+        (np.mean(task.robot_init.x), np.mean(task.robot_init.y)),
+        (np.mean(task.object_init.x), np.mean(task.object_init.y)),
+    ]
+    if task.target.kind == "fixed":
+        pts.append(task.target.xy)
+    else:
+        pts += [(task.target.x[0], task.target.y[0]), (task.target.x[1], task.target.y[1])]
+    for w in task.walls:
+        dx, dy = 0.5 * w.length * math.cos(w.yaw), 0.5 * w.length * math.sin(w.yaw)
+        pts += [(w.x - dx, w.y - dy), (w.x + dx, w.y + dy)]
+    p = np.asarray(pts, float)
+    return p.min(axis=0) - margin, p.max(axis=0) + margin
+
+
+def initial_target(task: TaskSpec) -> tuple[float, float]:
+    """The target at build time: the fixed one, or the centre of the area."""
+    if task.target.kind == "fixed":
+        return task.target.xy
+    return (float(np.mean(task.target.x)), float(np.mean(task.target.y)))
+
+
+def build_mjcf(task: TaskSpec) -> str:
+    """The MJCF of a task's scene (planar robot only; the Go2 scene comes with its low level)."""
+    if task.robot != "planar":
+        raise NotImplementedError(f"robot {task.robot!r}: only the planar low level exists so far")
+    obj = task.object
+    tx, ty = initial_target(task)
+    lim = task.command_limits
+    object_xml = _box_object(obj) if obj.kind == "box" else _cart_object(obj)
+    cart_xml = _cart_actuators(obj) if obj.kind == "cart" else ""
+    r = ROBOT
+    lo, hi = scene_bounds(task)
+    centre, extent = 0.5 * (lo + hi), 0.5 * float(np.hypot(*(hi - lo))) + 0.5
+    sensors = "\n    ".join(
+        f'<actuatorfrc name="{n}" actuator="{a}"/>'
+        for n, a in zip(SENSOR_PUSH_FORCE, COMMAND_ACTUATORS, strict=True)
+    )
+    return f"""<mujoco model={quoteattr("caiman_" + task.name)}>
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{task.physics_dt:.6g}" integrator="implicitfast" gravity="0 0 {-GRAVITY}"/>
+  <statistic center="{_v(centre[0], centre[1], 0.25)}" extent="{extent:.6g}"/>
+  <visual>
+    <map shadowclip="2"/>
+    <global offwidth="1600" offheight="1200" azimuth="-130" elevation="-45"/>
+    <quality shadowsize="4096" offsamples="8"/>
+    <headlight ambient="0.3 0.3 0.3" diffuse="0.45 0.45 0.45" specular="0.05 0.05 0.05"/>
+  </visual>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.58 0.62 0.66" rgb2="0.5 0.54 0.58"
+             width="256" height="256"/>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.9 0.93 0.97" rgb2="0.6 0.7 0.8"
+             width="256" height="256"/>
+    <material name="grid" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0.0"/>
+    <material name="robot" rgba="0.22 0.26 0.32 1"/>
+    <material name="robot_head" rgba="0.2 0.75 0.95 1"/>
+    <material name="box" rgba="0.78 0.55 0.32 1"/>
+    <material name="cart" rgba="0.25 0.5 0.8 1"/>
+    <material name="wheel" rgba="0.08 0.08 0.08 1"/>
+    <material name="metal" rgba="0.6 0.6 0.62 1"/>
+    <material name="wall" rgba="0.86 0.84 0.8 1"/>
+    <material name="target" rgba="1 0.85 0.05 0.9" emission="0.4"/>
+    <material name="target_area" rgba="1 0.85 0.05 0.25"/>
+  </asset>
+  <worldbody>
+    <light name="sun" pos="0 0 8" dir="0.3 0.5 -1" directional="true" castshadow="false"
+           diffuse="0.55 0.55 0.55"/>
+    <geom name="floor" type="plane" size="0 0 0.05" material="grid"
+          contype="{GROUND_BITS}" conaffinity="{GROUND_BITS}"/>
+    {_walls(task)}
+    {_target_area(task)}
+    {_robot_body()}
+    {object_xml}
+    <body name="target" mocap="true" pos="{_v(tx, ty, 0.12)}">
+      <geom name="target_marker" type="sphere" size="0.12" material="target" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <velocity name="cmd_vx" site="robot_base" gear="1 0 0 0 0 0" kv="{r.kv_xy:.6g}"
+              ctrlrange="{_v(-lim.vx, lim.vx)}" forcerange="{_v(-r.force_limit, r.force_limit)}"/>
+    <velocity name="cmd_vy" site="robot_base" gear="0 1 0 0 0 0" kv="{r.kv_xy:.6g}"
+              ctrlrange="{_v(-lim.vy, lim.vy)}" forcerange="{_v(-r.force_limit, r.force_limit)}"/>
+    <velocity name="cmd_wz" site="robot_base" gear="0 0 0 0 0 1" kv="{r.kv_yaw:.6g}"
+              ctrlrange="{_v(-lim.wz, lim.wz)}" forcerange="{_v(-r.torque_limit, r.torque_limit)}"/>
+    {cart_xml}
+  </actuator>
+  <sensor>
+    <contact name="{SENSOR_ROBOT_OBJECT}" body1="robot" body2="object" data="found" num="1"/>
+    <contact name="{SENSOR_OBJECT_WALL}" body1="object" body2="world" data="found" num="1"/>
+    {sensors}
+  </sensor>
+</mujoco>
+"""
+
+
+def build_model(task: TaskSpec) -> mujoco.MjModel:
+    """The compiled MjModel of a task's scene."""
+    return mujoco.MjModel.from_xml_string(build_mjcf(task))

@@ -1,0 +1,59 @@
+"""A hand-written pushing controller on the HL observation: for smoke tests, demos and sanity checks.
+
+It walks around the object to the point behind it (on the line from the target through the
+object), faces the target and pushes, steering to keep the object on that line. It knows nothing
+about walls, so it only solves open-ground tasks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from caiman.sim import scene
+from caiman.sim.env import wrap_angle
+from caiman.spec import TaskSpec
+
+
+class ScriptedPusher:
+    """Callable policy: observations -> (vx, vy, wz) commands in the robot frame."""
+
+    def __init__(self, task: TaskSpec, speed: float = 0.8, gain: float = 2.0):
+        self.task = task
+        self.speed = speed
+        self.gain = gain
+        self.contact_gap = 0.5 * scene.ROBOT.size[0] + 0.5 * task.object.size[0]
+        self.clearance = scene.ROBOT.radius + scene.object_radius(task.object) + 0.1
+        lim = task.command_limits
+        self.limits = np.array([lim.vx, lim.vy, lim.wz])
+
+    def __call__(self, obs: TensorDict) -> torch.Tensor:
+        o = obs["policy"].cpu().numpy().astype(np.float64)
+        pr, yaw, po, pt = o[:, 6:8], o[:, 8], o[:, 9:11], o[:, 12:14]
+        to_t = pt - po
+        d = to_t / np.maximum(np.linalg.norm(to_t, axis=1, keepdims=True), 1e-6)
+        normal = np.stack([-d[:, 1], d[:, 0]], axis=1)
+        rel = pr - po
+        along, across = (rel * d).sum(1), (rel * normal).sum(1)
+
+        behind = po - d * (self.contact_gap + 0.05)
+        # in front of or beside the object: go around it on the robot's side first
+        side = np.where(across >= 0, 1.0, -1.0)[:, None]
+        around = po + normal * side * self.clearance - d * 0.3
+        waypoint = np.where((along > -self.contact_gap + 0.1)[:, None], around, behind)
+        v = self.gain * (waypoint - pr)
+
+        aligned = (along < -self.contact_gap + 0.15) & (np.abs(across) < 0.12)
+        # slow down near the target: a rolling object coasts on
+        speed = np.minimum(self.speed, 0.8 * np.linalg.norm(to_t, axis=1))[:, None]
+        push = d * speed - normal * (2.0 * across)[:, None]
+        v = np.where(aligned[:, None], push, v)
+        # stop pushing once the object is there
+        v = np.where((np.linalg.norm(to_t, axis=1) < 0.1)[:, None], 0.0, v)
+
+        heading = np.arctan2(d[:, 1], d[:, 0])
+        wz = 2.0 * wrap_angle(heading - yaw)
+        c, s = np.cos(yaw), np.sin(yaw)
+        cmd = np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], wz], axis=1)
+        return torch.from_numpy(np.clip(cmd, -self.limits, self.limits).astype(np.float32))

@@ -1,0 +1,50 @@
+"""Evaluation, rendering and the benchmark, on real scenes."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from PIL import Image
+
+from caiman.catalog import Catalog
+from caiman.sim.bench import KEYS, bench_env, format_bench
+from caiman.sim.evaluate import evaluate
+from caiman.sim.render import render_rollout, render_task
+from caiman.sim.scripted import ScriptedPusher
+
+
+def still(obs) -> torch.Tensor:
+    return torch.zeros(obs["policy"].shape[0], 3)
+
+
+def test_evaluate_counts_episodes_and_is_deterministic() -> None:
+    task = Catalog().task("single_object")
+    a = evaluate(task, ScriptedPusher(task), episodes=12, num_envs=8, seed=0)
+    b = evaluate(task, ScriptedPusher(task), episodes=12, num_envs=8, seed=0)
+    assert a.final_distances.shape == (12,)
+    assert np.array_equal(a.final_distances, b.final_distances) and a.success_rate == b.success_rate
+    assert a.success_rate >= 0.75  # the scripted pusher solves open ground
+    assert a.success_rate == np.mean(a.final_distances < task.success_threshold)
+    idle = evaluate(task, still, episodes=4, num_envs=4, seed=0)
+    assert idle.success_rate == 0.0
+    assert np.all((idle.final_distances > 2.2) & (idle.final_distances < 2.8))  # the box never moved
+
+
+def test_render_task_and_rollout(tmp_path) -> None:
+    task = Catalog().task("single_wall")
+    img = render_task(task, tmp_path / "scene.png", width=320, height=200)
+    assert (tmp_path / "scene.png").exists() and img.shape == (200, 320, 3)
+    r, g, b = (img[..., i].astype(int) for i in range(3))
+    assert ((r > 200) & (g > 170) & (b < 80)).sum() > 5  # the yellow target is in view
+    pusher = ScriptedPusher(task)
+    frames = render_rollout(task, pusher, tmp_path / "roll.gif", seed=0, width=160, height=100, steps=3)
+    assert len(frames) == 4 and not np.array_equal(frames[0], frames[-1])
+    with Image.open(tmp_path / "roll.gif") as gif:
+        assert gif.n_frames >= 2
+
+
+def test_bench_reports_all_rates() -> None:
+    res = bench_env([4], seconds=0.05, repeats=1)
+    assert set(res) == {"4"} and set(res["4"]) == set(KEYS)
+    assert all(v > 0 for v in res["4"].values())
+    assert "env/raw" in format_bench(res)
