@@ -1,0 +1,216 @@
+"""build_report: one experiment's figures, statistics and README; build_all: every paper experiment."""
+
+from __future__ import annotations
+
+import shlex
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from caiman.report.data import FINISHED, MISSING, Collected, collect
+from caiman.report.export import write_histories
+from caiman.report.figures import cai_contact_figure, save, success_figure
+from caiman.report.stats import BOOTSTRAP_REPS, mean_curves, summarise
+from caiman.report.style import PAPER_EXPERIMENTS, reference_variant, styles, task_title
+from caiman.report.write import missing_frame, readme_markdown, summary_markdown, write_csv
+from caiman.spec import RunSpec
+
+TRACE_FILE = "cai_contact_trace.npz"
+CAI_FIGURE = "cai_contact.png"
+SUCCESS_FIGURE = "success.png"
+
+
+@dataclass
+class ReportResult:
+    """What a report wrote and found. `figure` is the success-rate Figure (Agg canvas, for inspection)."""
+
+    experiment: str
+    profile: str
+    out: Path
+    files: list[Path]
+    expected: int
+    finished: int
+    missing: pd.DataFrame
+    summary: pd.DataFrame
+    aggregate: pd.DataFrame
+    figure: Figure
+    notes: list[str] = field(default_factory=list)
+    cai_figure: Figure | None = None
+
+    @property
+    def complete(self) -> bool:
+        return self.finished == self.expected
+
+
+def build_report(
+    experiment: str,
+    profile: str | None = None,
+    out: Path | None = None,
+    source: str | Path = "mlflow",
+    *,
+    render_tasks: bool = True,
+    command: str | None = None,
+    reps: int = BOOTSTRAP_REPS,
+) -> ReportResult:
+    """Write success.png/.pdf, summary.csv/.md, aggregate.csv, missing.csv, histories.csv, README.md
+    (plus tasks/<task>.png and cai_contact.png when available) into `out` (default reports/<experiment>).
+
+    `source`: "mlflow" (the configured store) or the path of an exported histories.csv. `profile`: None
+    takes the experiment's default profile, or the profile its runs were made with if the default has none.
+    Missing and unfinished runs are listed, never fatal.
+    """
+    out = Path(out) if out is not None else Path("reports") / Path(experiment).stem
+    collected = collect(experiment, profile, source)  # read first: `source` may be out/histories.csv
+    out.mkdir(parents=True, exist_ok=True)
+    notes = data_notes(collected)
+    finished = collected.finished
+    variants = list(
+        dict.fromkeys(zip(collected.expected["variant"], collected.expected["label"], strict=True))
+    )
+    reference = reference_variant([v for v, _ in variants])
+    tasks = list(dict.fromkeys(collected.expected["task"]))
+    spans = collected.expected.groupby("task")["iterations"].max().to_dict()
+    fig = success_figure(mean_curves(finished), tasks, styles(variants), spans)
+    files = save(fig, out / SUCCESS_FIGURE)
+    summary, aggregate = summarise(collected.expected, finished, reference, reps)
+    files += [
+        write_csv(summary, out / "summary.csv"),
+        write_csv(aggregate, out / "aggregate.csv"),
+        write_csv(missing_frame(collected), out / "missing.csv"),
+        write_histories(collected.histories, out / "histories.csv"),
+    ]
+    pictures = render_task_pictures(collected, out, notes) if render_tasks else {}
+    files += [out / p for p in pictures.values()]
+    cai_fig = cai_contact_from_trace(out, notes)
+    figures = {"Success rate": SUCCESS_FIGURE}
+    if cai_fig is not None:
+        figures["CAI reward vs contact"] = CAI_FIGURE
+        files += [out / CAI_FIGURE, (out / CAI_FIGURE).with_suffix(".pdf")]
+    command = command or default_command(experiment, collected.profile, out, source)
+    (out / "summary.md").write_text(summary_markdown(collected, summary, aggregate, reference, notes))
+    (out / "README.md").write_text(readme_markdown(collected, command, figures, pictures, notes))
+    files += [out / "summary.md", out / "README.md"]
+    return ReportResult(
+        collected.experiment,
+        collected.profile,
+        out,
+        files,
+        len(collected.expected),
+        int((collected.expected["status"] == FINISHED).sum()),
+        missing_frame(collected),
+        summary,
+        aggregate,
+        fig,
+        notes,
+        cai_fig,
+    )
+
+
+def build_all(
+    out_root: Path, *, render_tasks: bool = True, command: str = "caiman report --all"
+) -> list[ReportResult]:
+    """A report in out_root/<name> for each of paper-fig4, paper-cart, paper-transfer, smoke in the store."""
+    from caiman.track.store import client, retry_locked
+
+    c = client()
+    results = []
+    for name in PAPER_EXPERIMENTS:
+        exp = retry_locked(c.get_experiment_by_name)(name)
+        if exp is None or exp.lifecycle_stage == "deleted":
+            continue
+        results.append(
+            build_report(name, None, Path(out_root) / name, render_tasks=render_tasks, command=command)
+        )
+    return results
+
+
+# --------------------------------------------------------------------------- pieces
+
+
+def data_notes(collected: Collected) -> list[str]:
+    """What is missing or ignored, in words."""
+    exp, notes = collected.expected, []
+    if not (exp["status"] != MISSING).any():
+        notes.append(f"no runs of {collected.experiment} (profile {collected.profile}) in {collected.source}")
+    if len(collected.ignored):
+        other = sorted({str(p) for p in collected.ignored["profile"].dropna()})
+        notes.append(
+            f"{len(collected.ignored)} run(s) in the source match no spec of profile {collected.profile} "
+            f"(their profiles: {', '.join(other) or 'unknown'}; or older specs) and were ignored"
+        )
+    unfinished = int((exp["status"] != FINISHED).sum())
+    if unfinished:
+        notes.append(f"{unfinished} of {len(exp)} expected runs are missing or unfinished (missing.csv)")
+    done = exp[exp["status"] == FINISHED]
+    for task in dict.fromkeys(exp["task"]):
+        if not (done["task"] == task).any():
+            notes.append(f"{task_title(task)}: no finished runs; its panel is empty")
+            continue
+        for label in dict.fromkeys(exp.loc[exp["task"] == task, "label"]):
+            if not ((done["task"] == task) & (done["label"] == label)).any():
+                notes.append(f"{task_title(task)} / {label}: no finished seeds; not drawn")
+    return notes
+
+
+def render_task_pictures(collected: Collected, out: Path, notes: list[str]) -> dict[str, str]:
+    """tasks/<task>.png per task via caiman.sim.render.render_task; failures become notes."""
+    try:
+        from caiman.sim.render import render_task
+    except Exception as exc:
+        notes.append(f"task pictures skipped: caiman.sim.render.render_task unavailable ({_why(exc)})")
+        return {}
+    first: dict[str, RunSpec] = {}
+    for s in collected.specs:
+        first.setdefault(s.task.name, s)
+    pictures: dict[str, str] = {}
+    for spec in first.values():
+        rel = f"tasks/{spec.task.name}.png"
+        try:
+            (out / "tasks").mkdir(parents=True, exist_ok=True)
+            render_task(spec.task, out / rel)
+        except Exception as exc:
+            notes.append(f"task picture {spec.task.name} skipped ({_why(exc)})")
+            continue
+        if (out / rel).is_file():
+            pictures[spec.task.name] = rel
+        else:
+            notes.append(f"task picture {spec.task.name} skipped (render_task wrote no file)")
+    return pictures
+
+
+def cai_contact_from_trace(out: Path, notes: list[str]) -> Figure | None:
+    """cai_contact.png from out/cai_contact_trace.npz (keys cai, contact, optional frames), if present."""
+    path = out / TRACE_FILE
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            trace = {k: npz[k] for k in npz.files}
+        frames = list(trace.pop("frames")) if "frames" in trace else None
+        return cai_contact_figure(trace, frames, out / CAI_FIGURE)
+    except Exception as exc:
+        notes.append(f"CAI-vs-contact figure skipped: {TRACE_FILE} unreadable ({_why(exc)})")
+        return None
+
+
+def default_command(experiment: str, profile: str, out: Path, source: str | Path) -> str:
+    """The `caiman report` command line that rebuilds this report."""
+    args = ["caiman", "report", experiment, "--profile", profile, "--out", _shown(out)]
+    if not (isinstance(source, str) and source == "mlflow"):
+        args += ["--from-export", _shown(Path(source))]
+    return shlex.join(args)
+
+
+def _shown(path: Path) -> str:
+    try:
+        return Path(path).resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return Path(path).as_posix()
+
+
+def _why(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0][:200]}" if text else type(exc).__name__

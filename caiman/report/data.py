@@ -1,0 +1,215 @@
+"""Collect an experiment's results: the expected RunSpecs matched by hash to MLflow runs (or to an
+exported histories CSV), as tidy eval curves plus the list of missing and unfinished runs."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from caiman.catalog import Catalog
+from caiman.orchestrate.expand import expand
+from caiman.report.export import HISTORY_COLUMNS, read_histories, write_histories
+from caiman.report.style import variant_label
+from caiman.spec import RunSpec
+
+FINISHED = "FINISHED"
+MISSING = "missing"
+SUCCESS_KEY = "eval/success_rate"
+DISTANCE_KEY = "eval/final_distance"
+EXPECTED_COLUMNS = [
+    "task",
+    "variant",
+    "label",
+    "method",
+    "seed",
+    "hash",
+    "iterations",
+    "eval_interval",
+    "status",
+    "progress",
+]
+RUN_TABLE_COLUMNS = ["hash", "profile", "status", "progress", "start_time", "run_id"]
+CURVE_COLUMNS = ["iteration", "success", "final_distance"]
+
+
+@dataclass
+class Collected:
+    """Everything a report is computed from."""
+
+    experiment: str
+    profile: str
+    specs: list[RunSpec]
+    expected: pd.DataFrame  # EXPECTED_COLUMNS, one row per RunSpec in expansion order
+    histories: pd.DataFrame  # HISTORY_COLUMNS, matched runs of any status
+    ignored: pd.DataFrame  # RUN_TABLE_COLUMNS: runs in the source whose hash is not expected
+    source: str
+    description: str = ""
+
+    @property
+    def finished(self) -> pd.DataFrame:
+        """Histories of FINISHED runs only (what the statistics and figures use)."""
+        return self.histories[self.histories["status"] == FINISHED].reset_index(drop=True)
+
+    @property
+    def unfinished(self) -> pd.DataFrame:
+        """Expected runs that are missing, running, failed or killed."""
+        return self.expected[self.expected["status"] != FINISHED].reset_index(drop=True)
+
+
+def expected_frame(specs: Iterable[RunSpec]) -> pd.DataFrame:
+    """One row per RunSpec: task, variant, its legend label, method, seed, hash and the eval schedule."""
+    rows = [
+        {
+            "task": s.task.name,
+            "variant": s.variant,
+            "label": variant_label(s.variant, s.method.name, s.method.label),
+            "method": s.method.name,
+            "seed": s.seed,
+            "hash": s.hash,
+            "iterations": s.train.iterations,
+            "eval_interval": s.train.eval_interval,
+            "status": MISSING,
+            "progress": pd.NA,
+        }
+        for s in specs
+    ]
+    return pd.DataFrame(rows, columns=EXPECTED_COLUMNS)
+
+
+def choose_profile(default: str, profiles: Iterable[str | None]) -> str:
+    """The experiment's default profile if it has runs (or nothing has); else the most frequent one."""
+    counts = pd.Series([p for p in profiles if p]).value_counts()
+    if counts.empty or default in counts.index:
+        return default
+    best = counts.max()
+    return sorted(p for p, n in counts.items() if n == best)[0]
+
+
+def pick_runs(table: pd.DataFrame) -> pd.DataFrame:
+    """One run per hash: FINISHED first, then the furthest progress, then the oldest."""
+    if table.empty:
+        return table
+    ranked = table.assign(
+        _unfinished=(table["status"] != FINISHED).astype(int),
+        _progress=-pd.to_numeric(table["progress"], errors="coerce").fillna(-1),
+        _start=pd.to_numeric(table["start_time"], errors="coerce").fillna(0),
+    )
+    ranked = ranked.sort_values(["hash", "_unfinished", "_progress", "_start"], kind="stable")
+    return ranked.drop_duplicates("hash")[RUN_TABLE_COLUMNS].reset_index(drop=True)
+
+
+# --------------------------------------------------------------------------- sources
+
+
+def store_runs(experiment: str) -> pd.DataFrame:
+    """RUN_TABLE_COLUMNS of every caiman run of an MLflow experiment (empty when it does not exist)."""
+    from caiman.track.query import experiment_runs
+
+    runs = experiment_runs(experiment).rename(columns={"iteration": "progress"})
+    return runs[RUN_TABLE_COLUMNS].reset_index(drop=True)
+
+
+def store_curve(run_id: str) -> pd.DataFrame:
+    """iteration, success, final_distance of one MLflow run (one row per evaluated iteration)."""
+    from caiman.track.query import metric_history
+
+    success = metric_history(run_id, SUCCESS_KEY).drop_duplicates("step", keep="last")
+    distance = metric_history(run_id, DISTANCE_KEY).drop_duplicates("step", keep="last")
+    curve = success.rename(columns={"step": "iteration", "value": "success"}).merge(
+        distance.rename(columns={"step": "iteration", "value": "final_distance"}), on="iteration", how="left"
+    )
+    return curve[CURVE_COLUMNS]
+
+
+def export_runs(frame: pd.DataFrame, experiment: str) -> tuple[pd.DataFrame, dict[str, pd.DataFrame]]:
+    """The run table and the per-hash curves held in an exported histories frame."""
+    rows = frame[frame["experiment"] == experiment]
+    runs = rows.drop_duplicates("hash").assign(start_time=0, run_id=None)[RUN_TABLE_COLUMNS]
+    curves = {
+        h: grp.dropna(subset=["iteration"])[CURVE_COLUMNS] for h, grp in rows.groupby("hash", sort=False)
+    }
+    return runs.reset_index(drop=True), curves
+
+
+# --------------------------------------------------------------------------- collect
+
+
+def collect(experiment: str, profile: str | None = None, source: str | Path = "mlflow") -> Collected:
+    """Expected RunSpecs (profile: given, else inferred from the runs) matched to the source's runs."""
+    catalog = Catalog.from_env()
+    exp = catalog.experiment(experiment)
+    exported: dict[str, pd.DataFrame] | None = None
+    if isinstance(source, str) and source == "mlflow":
+        from caiman.track.store import tracking_uri
+
+        table, where = store_runs(exp.name), f"MLflow store {tracking_uri()}"
+    else:
+        table, exported = export_runs(read_histories(Path(source)), exp.name)
+        where = f"exported histories {source}"
+    profile = profile or choose_profile(exp.default_profile, table["profile"])
+    specs = expand(catalog, experiment, profile)
+    expected = expected_frame(specs)
+    picked = pick_runs(table[table["hash"].isin(set(expected["hash"]))])
+    ignored = table[~table["hash"].isin(set(expected["hash"]))].reset_index(drop=True)
+    by_hash = picked.set_index("hash")
+    expected["status"] = [by_hash["status"].get(h, MISSING) for h in expected["hash"]]
+    expected["progress"] = pd.array(
+        [
+            int(by_hash["progress"][h]) if h in by_hash.index and pd.notna(by_hash["progress"][h]) else pd.NA
+            for h in expected["hash"]
+        ],
+        dtype="Int64",
+    )
+    parts = []
+    for row in expected[expected["status"] != MISSING].itertuples(index=False):
+        if exported is not None:
+            curve = exported.get(row.hash, pd.DataFrame(columns=CURVE_COLUMNS))
+        else:
+            curve = store_curve(by_hash["run_id"][row.hash])
+        parts.append(_history_rows(exp.name, profile, row, curve))
+    histories = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=HISTORY_COLUMNS)
+    histories = _typed(histories)
+    return Collected(exp.name, profile, specs, expected, histories, ignored, where, exp.description)
+
+
+def _history_rows(experiment: str, profile: str, run, curve: pd.DataFrame) -> pd.DataFrame:
+    """Tidy rows of one run; a run without evaluations gets one row with empty iteration/success."""
+    curve = curve.sort_values("iteration", kind="stable").reset_index(drop=True)
+    if curve.empty:
+        curve = pd.DataFrame(
+            {"iteration": [pd.NA], "success": [float("nan")], "final_distance": [float("nan")]}
+        )
+    meta = {
+        "experiment": experiment,
+        "profile": profile,
+        "task": run.task,
+        "variant": run.variant,
+        "label": run.label,
+        "method": run.method,
+        "seed": run.seed,
+        "hash": run.hash,
+        "status": run.status,
+        "progress": run.progress,
+    }
+    out = pd.DataFrame({k: [v] * len(curve) for k, v in meta.items()})
+    for col in CURVE_COLUMNS:
+        out[col] = curve[col].to_numpy()
+    return out[HISTORY_COLUMNS]
+
+
+def _typed(frame: pd.DataFrame) -> pd.DataFrame:
+    """Same dtypes whether the rows came from MLflow or from a CSV."""
+    frame = frame.copy()
+    for col in ("seed", "progress", "iteration"):
+        frame[col] = pd.array([pd.NA if pd.isna(v) else int(v) for v in frame[col]], dtype="Int64")
+    for col in ("success", "final_distance"):
+        frame[col] = pd.to_numeric(frame[col], errors="coerce").astype(float)
+    return frame.reset_index(drop=True)
+
+
+def export_histories(experiment: str, path: Path, profile: str | None = None) -> Path:
+    """Write an experiment's tidy histories from the MLflow store to a CSV (what reports commit)."""
+    return write_histories(collect(experiment, profile).histories, path)
