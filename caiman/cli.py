@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -100,6 +101,337 @@ def show(
             run.hash,
         )
     console.print(table)
+
+
+def _fmt_s(seconds: float | None) -> str:
+    if seconds is None:
+        return "-"
+    seconds = int(seconds)
+    return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
+
+
+@app.command()
+def run(
+    task: Annotated[str, typer.Option("--task", help="task name")],
+    method: Annotated[str, typer.Option("--method", help="method name")],
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    profile: Annotated[str, typer.Option("--profile", "-p", help="budget profile")] = "paper",
+    set_: SetOpt = None,
+    threads: Annotated[int | None, typer.Option("--threads", help="CPU threads (default: all cores)")] = None,
+    gifs: Annotated[
+        bool, typer.Option("--gifs/--no-gifs", help="render an evaluation GIF at each eval")
+    ] = True,
+) -> None:
+    """Train one (task, method, seed) into MLflow experiment `adhoc`, resuming it if it exists."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from caiman.orchestrate.execute import execute
+    from caiman.orchestrate.expand import resolve_single
+    from caiman.track.store import check_reachable
+
+    spec = resolve_single(State.catalog(), task, method, seed, profile, parse_set_args(set_ or []))
+    check_reachable()
+    last: dict[str, float] = {}
+    with Progress(
+        TextColumn(f"{spec.run_name} [{spec.hash}]"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TextColumn("{task.fields[info]}"),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    ) as bar:
+        job = bar.add_task("train", total=spec.train.iterations, info="")
+
+        def progress(it: int, metrics: dict[str, float]) -> None:
+            if "eval/success_rate" in metrics:
+                last["success"] = metrics["eval/success_rate"]
+            info = f"success {last.get('success', float('nan')):.2f}"
+            if "cai/mean" in metrics:
+                info += f"  cai {metrics['cai/mean']:.2e}"
+            info += f"  {metrics.get('perf/steps_per_s', 0):.0f} steps/s"
+            bar.update(job, completed=it, info=info)
+
+        outcome = execute(spec, nthread=threads, progress=progress, gifs=gifs)
+    if outcome.status == "FAILED":
+        typer.echo(f"run {spec.hash} FAILED: {outcome.error}", err=True)
+        raise typer.Exit(1)
+    success = "-" if outcome.final_success is None else f"{outcome.final_success:.3f}"
+    typer.echo(
+        f"{outcome.status} {spec.run_name} hash={spec.hash} run_id={outcome.run_id} final_success={success}"
+    )
+
+
+@app.command()
+def sweep(
+    experiment: Annotated[str, typer.Argument(help="experiment name or path to an experiment YAML")],
+    profile: ProfileOpt = None,
+    workers: Annotated[int, typer.Option("--workers", "-w", min=1, help="runs in parallel")] = 1,
+    executor: Annotated[str, typer.Option("--executor", help="local | ray")] = "local",
+    address: Annotated[
+        str | None, typer.Option("--address", help="Ray cluster address (ray executor)")
+    ] = None,
+    retries: Annotated[int, typer.Option("--retries", min=0, help="retries of a failed run")] = 1,
+    set_: SetOpt = None,
+    gifs: Annotated[
+        bool, typer.Option("--gifs/--no-gifs", help="render an evaluation GIF at each eval")
+    ] = True,
+) -> None:
+    """Run every RunSpec of an experiment: finished ones are skipped, unfinished ones resumed."""
+    from caiman.orchestrate.sweep import run_local
+    from caiman.track.store import check_reachable
+
+    if executor not in ("local", "ray"):
+        raise SpecError("--executor", f"unknown executor {executor!r}; allowed: local, ray")
+    specs = expand(State.catalog(), experiment, profile, parse_set_args(set_ or []))
+    check_reachable()
+    if executor == "ray":
+        from caiman.orchestrate.ray_executor import run_ray
+
+        result = run_ray(specs, address=address, workers=workers, retries=retries, gifs=gifs)
+    else:
+        from caiman.orchestrate.live import LiveTable
+
+        with LiveTable(console, specs) as live:
+            result = run_local(specs, workers=workers, retries=retries, gifs=gifs, on_update=live.update)
+            live.update(result.states, force=True)
+    counts = ", ".join(f"{v} {k.lower()}" for k, v in sorted(result.counts().items()))
+    typer.echo(f"sweep {specs[0].experiment} [{specs[0].profile}]: {len(specs)} runs: {counts}")
+    for st in result.failed:
+        typer.echo(f"  FAILED {st.spec.run_name} [{st.spec.hash}]: {st.error}", err=True)
+    if result.failed:
+        raise typer.Exit(1)
+
+
+@app.command()
+def status(
+    experiment: Annotated[str, typer.Argument(help="experiment name or path to an experiment YAML")],
+    profile: ProfileOpt = None,
+    set_: SetOpt = None,
+) -> None:
+    """The run table from MLflow: hash, status, iteration reached, last eval success, duration; missing runs too."""
+    from caiman.track.query import experiment_runs
+    from caiman.track.store import check_reachable
+
+    specs = expand(State.catalog(), experiment, profile, parse_set_args(set_ or []))
+    check_reachable()
+    frame = experiment_runs(specs[0].experiment)
+    by_hash = {row.hash: row for row in frame.itertuples()}
+    table = Table(title=f"{specs[0].experiment} (profile {specs[0].profile})")
+    for col in ("task", "method", "seed", "hash", "status", "iteration", "last success", "duration"):
+        table.add_column(col)
+    counts: dict[str, int] = {}
+    for spec in specs:
+        row = by_hash.get(spec.hash)
+        if row is None:
+            cells = ["MISSING", "-", "-", "-"]
+        else:
+            end = row.end_time if row.status != "RUNNING" and row.end_time else time.time() * 1000
+            success = (
+                "-"
+                if row.last_success is None or row.last_success != row.last_success
+                else f"{row.last_success:.3f}"
+            )
+            cells = [
+                row.status,
+                f"{row.iteration}/{spec.train.iterations}",
+                success,
+                _fmt_s((end - row.start_time) / 1000),
+            ]
+        counts[cells[0]] = counts.get(cells[0], 0) + 1
+        table.add_row(spec.task.name, spec.variant, str(spec.seed), spec.hash, *cells)
+    console.print(table)
+    typer.echo(", ".join(f"{v} {k.lower()}" for k, v in sorted(counts.items())))
+
+
+@app.command()
+def transfer(
+    source: Annotated[
+        str, typer.Option("--from", help="task whose registered residual (residual-<task>) is reused")
+    ],
+    target: Annotated[str, typer.Option("--to", help="the new task")] = "single_wall_random_target",
+    profile: ProfileOpt = None,
+    seeds: Annotated[
+        str | None, typer.Option("--seeds", help="comma-separated seeds (default: the profile's)")
+    ] = None,
+    alias: Annotated[str, typer.Option("--alias", help="model alias: latest or seed<k>")] = "latest",
+    scratch: Annotated[bool, typer.Option("--scratch/--no-scratch", help="also train from scratch")] = True,
+    workers: Annotated[int, typer.Option("--workers", "-w", min=1)] = 1,
+    retries: Annotated[int, typer.Option("--retries", min=0)] = 1,
+    set_: SetOpt = None,
+    gifs: Annotated[bool, typer.Option("--gifs/--no-gifs")] = True,
+) -> None:
+    """Train CAIMAN on TARGET with the residual initialised from `residual-<from>` (and from scratch)."""
+    from caiman.orchestrate.live import LiveTable
+    from caiman.orchestrate.sweep import run_local
+    from caiman.orchestrate.transfer import transfer_specs
+    from caiman.track.registry import resolve_residual
+    from caiman.track.store import check_reachable
+
+    seed_list = None
+    if seeds:
+        try:
+            seed_list = [int(x) for x in seeds.split(",") if x.strip()]
+        except ValueError:
+            raise SpecError("--seeds", f"expected comma-separated integers, got {seeds!r}") from None
+    specs = transfer_specs(
+        State.catalog(), source, target, profile, seed_list, alias, scratch, parse_set_args(set_ or [])
+    )
+    check_reachable()
+    hint = "`caiman sweep smoke` (profile smoke) or `caiman sweep paper-fig4` trains and registers it"
+    version, _ = resolve_residual(
+        source, alias, producer_hint=f"no CAIMAN run on {source} has finished; {hint}"
+    )
+    typer.echo(f"transfer {source} -> {target}: residual-{source} version {version} ({alias})")
+    with LiveTable(console, specs) as live:
+        result = run_local(specs, workers=workers, retries=retries, gifs=gifs, on_update=live.update)
+        live.update(result.states, force=True)
+    counts = ", ".join(f"{v} {k.lower()}" for k, v in sorted(result.counts().items()))
+    typer.echo(f"transfer {specs[0].experiment} [{specs[0].profile}]: {len(specs)} runs: {counts}")
+    if result.failed:
+        raise typer.Exit(1)
+
+
+@app.command()
+def ui(
+    port: Annotated[int, typer.Option("--port", help="port of the MLflow UI")] = 5000,
+    host: Annotated[
+        str, typer.Option("--host", help="bind address (loopback unless you mean it)")
+    ] = "127.0.0.1",
+) -> None:
+    """The MLflow UI on the configured store, bound to 127.0.0.1 by default."""
+    import subprocess
+
+    from caiman.track.store import artifact_root, tracking_uri
+
+    uri = tracking_uri()
+    if uri.startswith(("http://", "https://")):
+        typer.echo(f"the store is a server already: open {uri}")
+        return
+    cmd = [
+        sys.executable,
+        "-m",
+        "mlflow",
+        "server",
+        "--backend-store-uri",
+        uri,
+        "--host",
+        host,
+        "--port",
+        str(port),
+    ]
+    root = artifact_root()
+    if root:
+        cmd += ["--default-artifact-root", root]
+    typer.echo(f"MLflow UI on http://{host}:{port} (store {uri}); Ctrl-C stops it")
+    raise typer.Exit(subprocess.call(cmd))
+
+
+@app.command()
+def report(
+    experiment: Annotated[str | None, typer.Argument(help="experiment name (omit with --all)")] = None,
+    profile: ProfileOpt = None,
+    out: Annotated[Path | None, typer.Option("--out", help="folder (default: reports/EXPERIMENT)")] = None,
+    from_export: Annotated[
+        Path | None,
+        typer.Option("--from-export", help="build from an exported histories.csv instead of MLflow"),
+    ] = None,
+    all_: Annotated[bool, typer.Option("--all", help="every paper experiment present in the store")] = False,
+) -> None:
+    """Figures, summary.csv/md and a README from the MLflow store (or a committed histories.csv)."""
+    import shlex
+
+    from caiman.report import build_all, build_report
+    from caiman.track.store import check_reachable, tracking_uri
+
+    command = shlex.join(["caiman", *sys.argv[1:]])
+    if all_:
+        check_reachable()
+        results = build_all(Path("reports"), command=command)
+        if not results:
+            typer.echo(f"no caiman experiments in {tracking_uri()}")
+    else:
+        if experiment is None:
+            raise SpecError("EXPERIMENT", "name an experiment, or pass --all")
+        if from_export is not None and not from_export.is_file():
+            raise SpecError("--from-export", f"no such file: {from_export}")
+        State.catalog().experiment(experiment)  # unknown names fail here, before anything is written
+        if from_export is None:
+            check_reachable()
+        results = [build_report(experiment, profile, out, source=from_export or "mlflow", command=command)]
+    for res in results:
+        typer.echo(
+            f"{res.experiment} [{res.profile}]: {res.finished}/{res.expected} runs finished -> {res.out}"
+        )
+        for note in res.notes:
+            typer.echo(f"  note: {note}")
+
+
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks: ratios measured side by side in one run.")
+app.add_typer(bench_app, name="bench")
+
+
+def _int_list(text: str, flag: str) -> list[int]:
+    try:
+        values = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SpecError(flag, f"expected comma-separated positive integers, got {text!r}") from None
+    if not values or min(values) <= 0:
+        raise SpecError(flag, f"expected comma-separated positive integers, got {text!r}")
+    return values
+
+
+@bench_app.command("env")
+def bench_env_cmd(
+    num_envs: Annotated[str, typer.Option("--num-envs", help="comma-separated env counts")] = "64,256,1024",
+    as_json: Annotated[bool, typer.Option("--json", help="one JSON object")] = False,
+    task: Annotated[str, typer.Option("--task")] = "single_wall",
+) -> None:
+    """HL steps/s of the env, of raw batched physics and of a naive per-env loop; their ratios."""
+    import json
+
+    from caiman.sim.bench import bench_env, format_env_bench
+
+    result = bench_env(_int_list(num_envs, "--num-envs"), task=State.catalog().task(task))
+    typer.echo(json.dumps(result, sort_keys=True) if as_json else format_env_bench(result))
+
+
+@bench_app.command("cai")
+def bench_cai_cmd(
+    num_envs: Annotated[int, typer.Option("--num-envs", min=1)] = 256,
+    iterations: Annotated[int, typer.Option("--iterations", min=1)] = 6,
+    as_json: Annotated[bool, typer.Option("--json", help="one JSON object")] = False,
+) -> None:
+    """The share of one training iteration spent on CAI (estimate + dynamics training); target <= 0.25."""
+    import json
+
+    from caiman.learn.bench import bench_cai
+
+    result = bench_cai(num_envs=num_envs, iterations=iterations)
+    if as_json:
+        typer.echo(json.dumps(result, sort_keys=True))
+    else:
+        typer.echo(
+            f"num_envs={result['num_envs']}: cai_share={result['cai_share']:.3f} "
+            f"(CAI estimate {result['cai_estimate_s'] * 1e3:.1f} ms + dynamics training "
+            f"{result['dynamics_train_s'] * 1e3:.1f} ms of {result['iteration_s'] * 1e3:.0f} ms per iteration, "
+            f"median of {result['iterations']})"
+        )
+
+
+@app.command()
+def render(
+    task: Annotated[str, typer.Argument(help="task name")],
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write")],
+) -> None:
+    """A picture of a task's scene (offscreen, like the paper's task figure)."""
+    from caiman.sim.render import render_task
+
+    spec = State.catalog().task(task)
+    if out.suffix.lower() != ".png":
+        raise SpecError("--out", f"expected a .png file, got {out}")
+    render_task(spec, out)
+    typer.echo(f"wrote {out}")
 
 
 def main() -> None:

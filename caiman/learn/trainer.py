@@ -1,0 +1,411 @@
+"""The training loop: rsl-rl PPO on the batched MuJoCo env, with CAI, dynamics learning and evaluation.
+
+One iteration: a rollout of `steps_per_iteration` HL steps, the method's reward terms (CAI from the
+dynamics model on the reached state), the PPO update, then dynamics training on the replay buffer.
+Every `eval_interval` iterations (and before the first), a deterministic evaluation on a separate env.
+
+Metrics are buffered and handed to the sink at each checkpoint together with the checkpoint itself,
+so a run killed between checkpoints resumes from the last one and replays the lost iterations
+bit-identically: no gaps and no repeated steps.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import torch
+from rsl_rl.algorithms import PPO
+
+from caiman.learn.rewards import RewardComposer, StepContext
+from caiman.spec import RunSpec
+
+POLICY_PREV_ACTION = slice(14, 17)  # previous action inside the HL observation (Table I order)
+
+
+class MetricSink(Protocol):
+    """Where a run's results go (a JSONL file here; MLflow in caiman.track)."""
+
+    def last_step(self) -> int:
+        """The highest iteration whose metrics are already stored (-1 if none)."""
+
+    def log_metrics(self, rows: list[tuple[int, dict[str, float]]]) -> None:
+        """Store metric rows (iteration, {name: value}); called with increasing iterations."""
+
+    def log_checkpoint(self, path: Path, iteration: int) -> None:
+        """A checkpoint has been written."""
+
+    def log_eval(self, iteration: int, result: Any, trainer: Trainer) -> None:
+        """An evaluation finished (the sink may render a rollout, keep the result...)."""
+
+
+@dataclass
+class TrainResult:
+    iterations: int
+    final_success: float
+    evals: list[tuple[int, float]] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def rsl_config(run: RunSpec) -> dict[str, Any]:
+    """rsl-rl 5.x runner/algorithm config resolved from the RunSpec (class names are constants, never user input)."""
+    t, m = run.train, run.method
+    distribution = {
+        "class_name": "GaussianDistribution",
+        "init_std": t.ppo.init_noise_std,
+        "std_type": "scalar",
+    }
+    if m.noise_beta > 0:
+        distribution["class_name"] = "caiman.learn.noise:ColoredGaussianDistribution"
+    obs_groups: dict[str, list[str]] = {"actor": ["policy"], "critic": ["critic"]}
+    rnd_cfg = None
+    if m.bonus == "rnd":
+        obs_groups["rnd_state"] = ["full" if m.rnd_state == "full" else "object"]
+        rnd_cfg = {
+            "weight": m.w4,
+            "learning_rate": m.rnd.learning_rate,
+            "num_outputs": m.rnd.num_outputs,
+            "predictor_hidden_dims": list(m.rnd.predictor_hidden_dims),
+            "target_hidden_dims": list(m.rnd.target_hidden_dims),
+            "state_normalization": m.rnd.state_normalization,
+            "reward_normalization": m.rnd.reward_normalization,
+        }
+    ppo = t.ppo
+    return {
+        "num_steps_per_env": t.steps_per_iteration,
+        "save_interval": t.checkpoint_interval,
+        "obs_groups": obs_groups,
+        "multi_gpu": None,
+        "actor": {
+            "class_name": "MLPModel",
+            "hidden_dims": list(t.policy.actor_hidden_dims),
+            "activation": t.policy.activation,
+            "obs_normalization": True,
+            "distribution_cfg": distribution,
+        },
+        "critic": {
+            "class_name": "MLPModel",
+            "hidden_dims": list(t.policy.critic_hidden_dims),
+            "activation": t.policy.activation,
+            "obs_normalization": True,
+        },
+        "algorithm": {
+            "class_name": "PPO",
+            "learning_rate": ppo.learning_rate,
+            "num_learning_epochs": ppo.num_learning_epochs,
+            "num_mini_batches": ppo.num_mini_batches,
+            "clip_param": ppo.clip_param,
+            "gamma": ppo.gamma,
+            "lam": ppo.lam,
+            "value_loss_coef": ppo.value_loss_coef,
+            "entropy_coef": ppo.entropy_coef,
+            "max_grad_norm": ppo.max_grad_norm,
+            "desired_kl": ppo.desired_kl,
+            "schedule": ppo.schedule,
+            "rnd_cfg": rnd_cfg,
+        },
+    }
+
+
+def atomic_torch_save(obj: Any, path: Path) -> None:
+    """Write to a temporary file in the same folder, fsync, then rename: a crash keeps the old file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "wb") as fh:
+        torch.save(obj, fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class Trainer:
+    """Trains one RunSpec. `train()` resumes from `workdir/checkpoint.pt` when it exists."""
+
+    def __init__(
+        self,
+        run: RunSpec,
+        workdir: Path,
+        sink: MetricSink | None = None,
+        nthread: int | None = None,
+        residual_init: Path | None = None,
+        progress: Callable[[int, dict[str, float]], None] | None = None,
+    ):
+        from caiman.learn.dynamics import DynamicsLearner
+        from caiman.learn.influence import CAIEstimator
+        from caiman.sim.env import PushEnv
+
+        self.run = run
+        self.workdir = Path(workdir)
+        self.sink = sink
+        self.progress = progress
+        self.nthread = nthread or os.cpu_count() or 1
+        torch.set_num_threads(self.nthread)
+        torch.manual_seed(run.seed)
+
+        self.env = PushEnv(run.task, run.train.num_envs, seed=run.seed, nthread=self.nthread)
+        self.obs = self.env.get_observations()
+        with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints the models
+            self.alg: PPO = PPO.construct_algorithm(self.obs, self.env, rsl_config(run), "cpu")
+        self.rewards = RewardComposer(run.method, run.task.hl_dt)
+        self.limits = torch.tensor(
+            [run.task.command_limits.vx, run.task.command_limits.vy, run.task.command_limits.wz]
+        )
+
+        self.dynamics = None
+        self.cai = None
+        if run.method.bonus == "cai":
+            self.dynamics = DynamicsLearner(
+                run.method.dynamics,
+                run.train.dynamics,
+                dt=run.task.hl_dt,
+                eps_p=run.method.eps_p,
+                seed=run.seed,
+            )
+            if residual_init is not None:
+                self.dynamics.load_model(residual_init)
+            self.cai = CAIEstimator(
+                self.dynamics.model,
+                K=run.method.K,
+                deviation=run.method.action_deviation,
+                sigma=run.method.sigma,
+                seed=run.seed,
+            )
+        self.noise = self._noise_source()
+        self.iteration = 0  # iterations completed
+        self.pending: list[tuple[int, dict[str, float]]] = []  # metrics not yet handed to the sink
+        self.evals: list[tuple[int, float]] = []
+        self.episode_success: list[float] = []
+
+    # ------------------------------------------------------------------ setup
+
+    def _noise_source(self):
+        dist = self.alg.get_policy().distribution
+        noise = getattr(dist, "noise", None)
+        if noise is not None:
+            noise.configure(
+                num_envs=self.run.train.num_envs,
+                num_actions=self.env.num_actions,
+                length=self.run.task.episode_steps,
+                beta=self.run.method.noise_beta,
+                seed=self.run.seed,
+            )
+        return noise
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.workdir / "checkpoint.pt"
+
+    def policy_fn(self) -> Callable:
+        """The deterministic policy (the actor's mean) on observation TensorDicts."""
+        actor = self.alg.get_policy()
+
+        def act(obs):
+            with torch.inference_mode():
+                return actor(obs)
+
+        return act
+
+    # ------------------------------------------------------------------ loop
+
+    def train(self) -> TrainResult:
+        """Run (or resume) to `train.iterations`, evaluating and checkpointing on schedule."""
+        start = time.perf_counter()
+        t = self.run.train
+        if self.checkpoint_path.exists():
+            self.load(self.checkpoint_path)
+            self._flush()
+        elif self.iteration == 0:
+            self._desynchronize()
+            self._evaluate()
+        self.alg.train_mode()
+        while self.iteration < t.iterations:
+            metrics = self._iteration()
+            self.iteration += 1
+            self.pending.append((self.iteration, metrics))
+            if self.iteration % t.eval_interval == 0 or self.iteration == t.iterations:
+                self._evaluate()
+            if self.progress:
+                self.progress(self.iteration, metrics)
+            if self.iteration % t.checkpoint_interval == 0 or self.iteration == t.iterations:
+                self.save(self.checkpoint_path)
+                self._flush()
+        final = self.evals[-1][1] if self.evals else float("nan")
+        return TrainResult(self.iteration, final, list(self.evals), time.perf_counter() - start)
+
+    def _desynchronize(self) -> None:
+        """Random initial episode phases (as rsl-rl's init_at_random_ep_len), so that each iteration's
+        10 steps see every phase of the 100-step episode instead of the same one in all envs."""
+        g = torch.Generator().manual_seed(self.run.seed)
+        n, length = self.env.num_envs, int(self.env.max_episode_length)
+        self.env.episode_length_buf[:] = torch.randint(0, length, (n,), generator=g)
+
+    def _iteration(self) -> dict[str, float]:
+        steps = self.run.train.steps_per_iteration
+        sums: dict[str, float] = defaultdict(float)
+        cai_s = 0.0
+        finished = 0
+        t0 = time.perf_counter()
+        with torch.inference_mode():
+            for _ in range(steps):
+                state = self.obs["state"]
+                prev_action = self.obs["policy"][:, POLICY_PREV_ACTION]
+                actions = self.alg.act(self.obs)
+                obs, success_reward, dones, extras = self.env.step(actions)
+                command = torch.clamp(actions, -self.limits, self.limits)
+                cai = None
+                if self.cai is not None:
+                    tc = time.perf_counter()
+                    cai = self.cai(extras["next_state"])
+                    cai_s += time.perf_counter() - tc
+                ctx = StepContext(extras["success"], command, prev_action, extras["next_state"], cai)
+                rewards, terms = self.rewards(ctx)
+                self.alg.process_env_step(obs, rewards, dones, extras)
+                if self.dynamics is not None:
+                    keep = ~extras["unstable"]
+                    self.dynamics.add(
+                        state[keep], extras["achieved_velocity"][keep], extras["next_state"][keep, 3:5]
+                    )
+                done_ids = dones.nonzero().flatten()
+                if self.noise is not None and len(done_ids):
+                    self.noise.reset(done_ids)
+                self.obs = obs
+                for name, value in terms.items():
+                    sums[f"reward/{name}"] += value.mean().item()
+                sums["reward/total"] += rewards.mean().item()
+                if self.alg.rnd is not None:
+                    sums["reward/rnd"] += self.alg.intrinsic_rewards.mean().item()
+                if cai is not None:
+                    sums["cai/mean"] += cai.mean().item()
+                    sums["cai/max"] += cai.max().item()
+                sums["train/contact_rate"] += extras["contact"].float().mean().item()
+                sums["train/success_step"] += extras["success"].float().mean().item()
+                sums["env/unstable_resets"] += extras["unstable"].float().sum().item()
+                if len(done_ids):
+                    finished += len(done_ids)
+                    sums["_episode_success"] += extras["success"][done_ids].float().sum().item()
+                    sums["_episode_distance"] += extras["final_distance"][done_ids].sum().item()
+            self.alg.compute_returns(self.obs)
+        collect_s = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        losses = self.alg.update()
+        learn_s = time.perf_counter() - t1
+        metrics = {
+            k: v / steps for k, v in sums.items() if not k.startswith("_") and k != "env/unstable_resets"
+        }
+        metrics["env/unstable_resets"] = sums["env/unstable_resets"]
+        if finished:
+            metrics["episode/success"] = sums["_episode_success"] / finished
+            metrics["episode/final_distance"] = sums["_episode_distance"] / finished
+        metrics.update({f"loss/{k}": float(v) for k, v in losses.items()})
+        if self.dynamics is not None:
+            td = time.perf_counter()
+            metrics.update(self.dynamics.update())
+            metrics["perf/dynamics_s"] = time.perf_counter() - td
+            metrics["perf/cai_s"] = cai_s
+        policy = self.alg.get_policy()
+        metrics["policy/action_std"] = float(policy.output_std.detach().mean())
+        metrics["policy/learning_rate"] = float(self.alg.learning_rate)
+        total_s = time.perf_counter() - t0
+        metrics["perf/collect_s"] = collect_s
+        metrics["perf/learn_s"] = learn_s
+        metrics["perf/steps_per_s"] = self.env.num_envs * steps / total_s
+        return metrics
+
+    def _evaluate(self) -> None:
+        from caiman.sim.evaluate import evaluate
+
+        t = self.run.train
+        self.alg.eval_mode()
+        t0 = time.perf_counter()
+        result = evaluate(
+            self.run.task,
+            self.policy_fn(),
+            t.eval_episodes,
+            min(t.eval_num_envs, t.eval_episodes),
+            seed=self.run.seed + 1_000_003,
+        )
+        self.alg.train_mode()
+        self.evals.append((self.iteration, float(result.success_rate)))
+        row = {
+            "eval/success_rate": float(result.success_rate),
+            "eval/final_distance": float(result.final_distances.mean()),
+            "perf/eval_s": time.perf_counter() - t0,
+        }
+        self._merge_pending(self.iteration, row)
+        if self.sink is not None:
+            self.sink.log_eval(self.iteration, result, self)
+
+    def _merge_pending(self, iteration: int, row: dict[str, float]) -> None:
+        if self.pending and self.pending[-1][0] == iteration:
+            self.pending[-1][1].update(row)
+        else:
+            self.pending.append((iteration, row))
+
+    def _flush(self) -> None:
+        if self.sink is None:
+            self.pending.clear()
+            return
+        last = self.sink.last_step()  # a crash between checkpoint and flush must not log twice
+        rows = [(it, m) for it, m in self.pending if it > last]
+        if rows:
+            self.sink.log_metrics(rows)
+        self.sink.log_checkpoint(self.checkpoint_path, self.iteration)
+        self.pending.clear()
+
+    # ------------------------------------------------------------------ state
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue bit-identically: models, optimisers, RNGs, env, pending metrics."""
+        return {
+            "iteration": self.iteration,
+            "spec_hash": self.run.hash,
+            "alg": self.alg.save(),
+            "learning_rate": self.alg.learning_rate,
+            "dynamics": self.dynamics.state_dict() if self.dynamics is not None else None,
+            "cai": self.cai.state_dict() if self.cai is not None else None,
+            "noise": self.noise.state_dict() if self.noise is not None else None,
+            "env": self.env.state_dict(),
+            "obs": self.obs.clone(),
+            "torch_rng": torch.get_rng_state(),
+            "pending": list(self.pending),
+            "evals": list(self.evals),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state["spec_hash"] != self.run.hash:
+            raise ValueError(f"checkpoint belongs to run {state['spec_hash']}, not {self.run.hash}")
+        self.alg.load(state["alg"], None, strict=True)
+        self.alg.learning_rate = state["learning_rate"]
+        if self.dynamics is not None:
+            self.dynamics.load_state_dict(state["dynamics"])
+        if self.cai is not None:
+            self.cai.load_state_dict(state["cai"])
+        if self.noise is not None:
+            self.noise.load_state_dict(state["noise"])
+        self.env.load_state_dict(state["env"])
+        self.obs = state["obs"]
+        torch.set_rng_state(state["torch_rng"])
+        self.iteration = state["iteration"]
+        self.pending = list(state["pending"])
+        self.evals = list(state["evals"])
+
+    def save(self, path: Path) -> None:
+        atomic_torch_save(self.state_dict(), path)
+
+    def load(self, path: Path) -> None:
+        self.load_state_dict(torch.load(path, weights_only=False))
+
+    def export_policy(self, path: Path) -> Path:
+        """The deterministic HL policy as TorchScript (observation normalisation included)."""
+        jit = self.alg.get_policy().as_jit()
+        scripted = torch.jit.script(jit.to("cpu"))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        scripted.save(str(path))
+        return path

@@ -1,0 +1,65 @@
+"""The sweep's live view: a run table (run, status, iteration, last success, ETA) and a total bar."""
+
+from __future__ import annotations
+
+import time
+
+from rich.console import Console, Group
+from rich.live import Live
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from caiman.spec import RunSpec
+
+
+class LiveTable:
+    """Context manager; `update(states)` redraws (at most every half second)."""
+
+    def __init__(self, console: Console, specs: list[RunSpec]):
+        self.console = console
+        self.total = sum(s.train.iterations for s in specs)
+        self.progress = Progress(
+            TextColumn("total"),
+            BarColumn(),
+            TextColumn("{task.percentage:>3.0f}%"),
+            TimeElapsedColumn(),
+            console=console,
+        )
+        self.job = self.progress.add_task("total", total=self.total)
+        self.live = Live(console=console, refresh_per_second=2, transient=False)
+        self._last = 0.0
+
+    def __enter__(self) -> LiveTable:
+        self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.live.__exit__(*exc)
+
+    def update(self, states, force: bool = False) -> None:
+        now = time.time()
+        if not force and now - self._last < 0.5:
+            return
+        self._last = now
+        table = Table(show_edge=False)
+        for col in ("run", "hash", "status", "iteration", "last success", "ETA"):
+            table.add_column(col)
+        for st in states:
+            eta = (
+                "-"
+                if st.eta_s is None or st.status != "RUNNING"
+                else f"{int(st.eta_s // 60)}m{int(st.eta_s % 60):02d}s"
+            )
+            success = "-" if st.last_success is None else f"{st.last_success:.2f}"
+            table.add_row(
+                st.spec.run_name,
+                st.spec.hash,
+                st.status,
+                f"{st.iteration}/{st.spec.train.iterations}",
+                success,
+                eta,
+            )
+        self.progress.update(
+            self.job, completed=sum(min(st.iteration, st.spec.train.iterations) for st in states)
+        )
+        self.live.update(Group(table, self.progress))

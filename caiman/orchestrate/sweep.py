@@ -1,0 +1,168 @@
+"""Run many RunSpecs: skip finished ones, resume the rest, N worker processes, retries, a live table.
+
+Each run trains in its own spawned process (a crash or SIGKILL loses that process only). The driver
+creates the MLflow experiment once, then workers find-or-create their run by spec hash, so a rerun
+after any interruption resumes every unfinished run into the same MLflow run.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import queue as queue_mod
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from caiman.spec import RunSpec
+
+
+@dataclass
+class RunState:
+    spec: RunSpec
+    status: str = "PENDING"  # PENDING | RUNNING | FINISHED | FAILED | SKIPPED
+    iteration: int = 0
+    last_success: float | None = None
+    attempts: int = 0
+    started: float | None = None
+    error: str | None = None
+    eta_s: float | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.status in ("FINISHED", "SKIPPED") or (self.status == "FAILED" and self.error is not None)
+
+
+@dataclass
+class SweepResult:
+    states: list[RunState] = field(default_factory=list)
+
+    @property
+    def failed(self) -> list[RunState]:
+        return [s for s in self.states if s.status == "FAILED"]
+
+    def counts(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for s in self.states:
+            out[s.status] = out.get(s.status, 0) + 1
+        return out
+
+
+def threads_per_worker(workers: int) -> int:
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
+
+
+def initial_states(specs: list[RunSpec]) -> list[RunState]:
+    """Create the experiments once (here, in the driver) and mark runs already FINISHED as skipped."""
+    from caiman.track.run import find_run
+    from caiman.track.store import ensure_experiment
+
+    states = [RunState(s) for s in specs]
+    exp_ids = {name: ensure_experiment(name) for name in sorted({s.experiment for s in specs})}
+    for st in states:
+        existing = find_run(exp_ids[st.spec.experiment], st.spec.hash)
+        if existing is not None and existing.info.status == "FINISHED":
+            st.status = "SKIPPED"
+            st.iteration = st.spec.train.iterations
+    return states
+
+
+def _worker(spec_json: str, nthread: int, q, gifs: bool) -> None:
+    """Process entry: train one run, report progress and the outcome on the queue."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    os.environ["OMP_NUM_THREADS"] = str(nthread)
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_term)
+    from caiman.orchestrate.execute import execute
+
+    spec = RunSpec.model_validate_json(spec_json)
+
+    def progress(it: int, metrics: dict[str, float]) -> None:
+        q.put(("progress", spec.hash, it, metrics.get("eval/success_rate")))
+
+    try:
+        outcome = execute(spec, nthread=nthread, progress=progress, gifs=gifs)
+        q.put(("done", spec.hash, outcome.status, outcome.final_success, outcome.error))
+    except KeyboardInterrupt:
+        q.put(("done", spec.hash, "FAILED", None, "interrupted"))
+
+
+def run_local(
+    specs: list[RunSpec],
+    workers: int = 1,
+    retries: int = 0,
+    gifs: bool = True,
+    on_update: Callable[[list[RunState]], None] | None = None,
+) -> SweepResult:
+    """Run `specs` in up to `workers` processes; a failed or killed run is retried up to `retries` times."""
+    states = initial_states(specs)
+    by_hash = {s.spec.hash: s for s in states}
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    nthread = threads_per_worker(workers)
+    procs: dict[str, mp.Process] = {}
+    todo = [s for s in states if s.status == "PENDING"]
+    try:
+        while todo or procs:
+            while todo and len(procs) < workers:
+                st = todo.pop(0)
+                st.status, st.attempts, st.started, st.error = "RUNNING", st.attempts + 1, time.time(), None
+                p = ctx.Process(
+                    target=_worker, args=(st.spec.model_dump_json(), nthread, q, gifs), daemon=False
+                )
+                p.start()
+                procs[st.spec.hash] = p
+            _drain(q, by_hash, timeout=0.5)
+            for h, p in list(procs.items()):
+                if p.is_alive():
+                    continue
+                p.join()
+                _drain(q, by_hash, timeout=0.2)
+                st = by_hash[h]
+                del procs[h]
+                if st.status == "RUNNING":  # died without reporting (SIGKILL, segfault, OOM)
+                    st.status, st.error = "FAILED", f"worker exited with code {p.exitcode}"
+                if st.status == "FAILED" and st.attempts <= retries:
+                    st.status = "PENDING"
+                    todo.append(st)
+            if on_update:
+                on_update(states)
+    except KeyboardInterrupt:
+        for p in procs.values():
+            p.terminate()
+        for p in procs.values():
+            p.join(timeout=30)
+        for h in procs:
+            by_hash[h].status, by_hash[h].error = "FAILED", "interrupted"
+        raise
+    return SweepResult(states)
+
+
+def _drain(q, by_hash: dict[str, RunState], timeout: float) -> None:
+    deadline = time.time() + timeout
+    while True:
+        try:
+            msg = q.get(timeout=max(0.0, deadline - time.time()))
+        except queue_mod.Empty:
+            return
+        kind, h = msg[0], msg[1]
+        st = by_hash.get(h)
+        if st is None:
+            continue
+        if kind == "progress":
+            st.iteration = msg[2]
+            if msg[3] is not None:
+                st.last_success = msg[3]
+            elapsed = time.time() - (st.started or time.time())
+            done = max(1, st.iteration)
+            st.eta_s = elapsed / done * (st.spec.train.iterations - st.iteration)
+        elif kind == "done":
+            st.status, st.error = msg[2], msg[4]
+            if msg[3] is not None:
+                st.last_success = msg[3]
+            if st.status == "FINISHED":
+                st.iteration = st.spec.train.iterations

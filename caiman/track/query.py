@@ -1,0 +1,67 @@
+"""Queries of the MLflow store into plain tables (pandas) for status and reports."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from caiman.track.run import HASH_TAG, PROGRESS_KEY
+from caiman.track.store import client, retry_locked
+
+RUN_COLUMNS = [
+    "run_id",
+    "hash",
+    "task",
+    "method",
+    "variant",
+    "seed",
+    "profile",
+    "status",
+    "iteration",
+    "last_success",
+    "start_time",
+    "end_time",
+]
+
+
+def experiment_runs(experiment: str) -> pd.DataFrame:
+    """One row per MLflow run of a caiman experiment (empty frame when the experiment does not exist)."""
+    c = client()
+    exp = retry_locked(c.get_experiment_by_name)(experiment)
+    if exp is None:
+        return pd.DataFrame(columns=RUN_COLUMNS)
+    rows = []
+    page_token = None
+    while True:
+        page = retry_locked(c.search_runs)([exp.experiment_id], max_results=1000, page_token=page_token)
+        for run in page:
+            tags, metrics = run.data.tags, run.data.metrics
+            if HASH_TAG not in tags:
+                continue
+            rows.append(
+                {
+                    "run_id": run.info.run_id,
+                    "hash": tags[HASH_TAG],
+                    "task": tags.get("caiman.task"),
+                    "method": tags.get("caiman.method"),
+                    "variant": tags.get("caiman.variant"),
+                    "seed": int(tags.get("caiman.seed", -1)),
+                    "profile": tags.get("caiman.profile"),
+                    "status": run.info.status,
+                    "iteration": int(metrics.get(PROGRESS_KEY, 0)),
+                    "last_success": metrics.get("eval/success_rate"),
+                    "start_time": run.info.start_time,
+                    "end_time": run.info.end_time,
+                }
+            )
+        page_token = page.token
+        if not page_token:
+            break
+    return pd.DataFrame(rows, columns=RUN_COLUMNS)
+
+
+def metric_history(run_id: str, key: str) -> pd.DataFrame:
+    """(step, value) of one metric of one run, sorted by step."""
+    c = client()
+    hist = retry_locked(c.get_metric_history)(run_id, key)
+    frame = pd.DataFrame([(m.step, m.value) for m in hist], columns=["step", "value"])
+    return frame.sort_values("step", kind="stable").reset_index(drop=True)

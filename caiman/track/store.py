@@ -1,0 +1,108 @@
+"""The MLflow store: where it is, a client, experiments created once, retries on a locked sqlite file."""
+
+from __future__ import annotations
+
+import functools
+import os
+import random
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import TypeVar
+
+from caiman.errors import SpecError
+
+T = TypeVar("T")
+DEFAULT_DB = "mlflow.db"
+DEFAULT_ARTIFACTS = "mlartifacts"
+
+
+def tracking_uri() -> str:
+    """`MLFLOW_TRACKING_URI`, else an embedded sqlite store `mlflow.db` in the working folder."""
+    uri = os.environ.get("MLFLOW_TRACKING_URI")
+    if uri:
+        return uri
+    return f"sqlite:///{Path.cwd() / DEFAULT_DB}"
+
+
+def artifact_root() -> str | None:
+    """Artifact location for new experiments: `mlartifacts/` beside an embedded store; the server's default otherwise."""
+    if os.environ.get("MLFLOW_TRACKING_URI", "").startswith(("http://", "https://")):
+        return None
+    return (Path.cwd() / DEFAULT_ARTIFACTS).as_uri()
+
+
+def retry_locked(fn: Callable[..., T], attempts: int = 30) -> Callable[..., T]:
+    """Retry a store call on sqlite's 'database is locked' (concurrent writers), with jittered backoff."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs) -> T:
+        delay = 0.05
+        for attempt in range(attempts):
+            try:
+                return fn(*args, **kwargs)
+            except Exception as exc:  # MlflowException wraps sqlalchemy's OperationalError
+                text = str(exc).lower()
+                transient = "database is locked" in text or "database table is locked" in text
+                transient = transient or "connection refused" in text or "max retries exceeded" in text
+                if not transient or attempt == attempts - 1:
+                    raise
+                time.sleep(delay * (1 + random.random()))
+                delay = min(delay * 2, 2.0)
+        raise AssertionError("unreachable")
+
+    return wrapper
+
+
+def quiet_mlflow() -> None:
+    """No table-creation INFO lines or download progress bars in caiman's output."""
+    import logging
+
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
+    for name in ("mlflow", "alembic"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+
+
+def client():
+    """An MlflowClient on the configured store (tracking and registry)."""
+    from mlflow.tracking import MlflowClient
+
+    quiet_mlflow()
+    uri = tracking_uri()
+    return MlflowClient(tracking_uri=uri, registry_uri=uri)
+
+
+def check_reachable(timeout_s: float = 5.0) -> None:
+    """Fail with one line if a remote tracking server does not answer."""
+    uri = tracking_uri()
+    if not uri.startswith(("http://", "https://")):
+        return
+    import urllib.request
+
+    try:
+        urllib.request.urlopen(f"{uri.rstrip('/')}/health", timeout=timeout_s)  # noqa: S310 (the user's own server)
+    except Exception as exc:
+        reason = getattr(exc, "reason", exc)
+        raise SpecError("MLFLOW_TRACKING_URI", f"tracking server {uri} is unreachable ({reason})") from None
+
+
+def ensure_experiment(name: str) -> str:
+    """The id of the MLflow experiment `name`, created (with an explicit artifact location) if missing."""
+    c = client()
+    get = retry_locked(c.get_experiment_by_name)
+    exp = get(name)
+    if exp is not None:
+        if exp.lifecycle_stage == "deleted":
+            retry_locked(c.restore_experiment)(exp.experiment_id)
+        return exp.experiment_id
+    try:
+        root = artifact_root()
+        location = f"{root}/{name}" if root else None
+        return retry_locked(c.create_experiment)(
+            name, artifact_location=location, tags={"caiman.experiment": name}
+        )
+    except Exception:
+        exp = get(name)  # another process created it first
+        if exp is None:
+            raise
+        return exp.experiment_id

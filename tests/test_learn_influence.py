@@ -1,0 +1,135 @@
+"""The closed-form CAI, its bounds against a Monte-Carlo KL, and the estimator on the prior."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from caiman.learn.dynamics import DynamicsModel
+from caiman.learn.influence import (
+    CAIEstimator,
+    adaptive_weight,
+    cai_bounds,
+    cai_closed_form,
+    sample_achievable,
+)
+
+DEV = (0.3, 0.3, 0.4)
+
+
+def pushing_states(n: int, distance: float, speed: float, g: torch.Generator) -> torch.Tensor:
+    """Robot `distance` behind the object, moving toward it at `speed`, random headings and places."""
+    ang = 2 * math.pi * torch.rand(n, generator=g)
+    d = torch.stack((torch.cos(ang), torch.sin(ang)), -1)
+    s = torch.zeros(n, 12)
+    s[:, 3:5] = 3 * torch.randn(n, 2, generator=g)
+    s[:, 0:2] = s[:, 3:5] - distance * d
+    s[:, 2] = ang
+    s[:, 6:8] = speed * d
+    return s
+
+
+def estimator(sigma: float, seed: int = 0) -> CAIEstimator:
+    return CAIEstimator(DynamicsModel("kinematic", 0.2, 0.75), K=64, deviation=DEV, sigma=sigma, seed=seed)
+
+
+def mc_kl(
+    means: torch.Tensor, sigma: float, samples: int, g: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Monte-Carlo KL(N_i || (1/K) sum_k N_k) per component and its standard error: (K, d) -> 2 x (K,)."""
+    K, d = means.shape
+    x = means[:, None, :] + sigma * torch.randn(K, samples, d, generator=g, dtype=means.dtype)
+    sq = (x[:, :, None, :] - means[None, None, :, :]).square().sum(-1)  # (K, M, K)
+    own = -sq.diagonal(dim1=0, dim2=2).T / (2 * sigma**2)  # log N_i(x) up to the shared constant
+    mix = torch.logsumexp(-sq / (2 * sigma**2), dim=-1) - math.log(K)
+    values = own - mix
+    return values.mean(-1), values.std(-1) / math.sqrt(samples)
+
+
+def test_sample_achievable_is_uniform_in_the_box():
+    v = torch.tensor([[0.5, -0.2, 0.1], [0.0, 0.0, 0.0]])
+    a = sample_achievable(v, 5000, DEV, torch.Generator().manual_seed(0))
+    assert a.shape == (2, 5000, 3)
+    dev = torch.tensor(DEV)
+    assert ((a - v[:, None]).abs() <= dev).all()
+    assert torch.allclose((a - v[:, None]).mean(1), torch.zeros(3), atol=0.02)
+    assert torch.allclose((a - v[:, None]).var(1), (dev**2 / 3).expand(2, 3), rtol=0.05)
+
+
+def test_identical_means_give_zero():
+    means = torch.full((3, 64, 2), 2.5)
+    assert torch.equal(cai_closed_form(means, 0.05), torch.zeros(3))
+
+
+def test_cai_is_zero_far_from_the_object_with_the_prior():
+    s = pushing_states(32, distance=2.0, speed=0.5, g=torch.Generator().manual_seed(1))
+    assert torch.equal(estimator(0.05)(s), torch.zeros(32))
+
+
+@pytest.mark.parametrize("sigma, low, high", [(0.05, 0.1, 0.3), (1.6, 1e-4, 4e-4)])
+def test_cai_rises_in_contact(sigma, low, high):
+    s = pushing_states(64, distance=0.625, speed=0.5, g=torch.Generator().manual_seed(2))
+    r = estimator(sigma)(s)
+    assert (r > 0).all()
+    assert low < r.mean() < high
+
+
+def test_closed_form_lies_between_bounds_and_brackets_monte_carlo_kl():
+    g = torch.Generator().manual_seed(3)
+    sigma = 0.5
+    for spread in (0.3, 1.0, 3.0):  # in units of sigma: L is 0, small, and large
+        means = spread * sigma * torch.randn(1, 12, 2, generator=g, dtype=torch.float64)
+        upper, lower = cai_bounds(means, sigma)
+        r = cai_closed_form(means, sigma)
+        assert (lower <= upper).all()
+        assert lower.mean() <= r <= upper.mean()
+        kl, se = mc_kl(means[0], sigma, 4000, g)
+        assert (kl >= lower[0] - 4 * se).all() and (kl <= upper[0] + 4 * se).all()
+        se_mean = se.square().mean().sqrt() / math.sqrt(len(se))
+        assert lower.mean() - 4 * se_mean <= kl.mean() <= upper.mean() + 4 * se_mean
+
+
+def test_small_spread_matches_trace_of_covariance_in_float32():
+    g = torch.Generator().manual_seed(4)
+    sigma = 1.6
+    means = 4.0 + 0.01 * torch.randn(8, 64, 2, generator=g)
+    centred = means.double() - means.double().mean(1, keepdim=True)
+    trace = centred.square().sum(-1).mean(-1)  # tr(Cov) with the 1/K normalisation
+    r = cai_closed_form(means, sigma)
+    assert r.dtype == torch.float32
+    assert torch.allclose(r.double(), trace / (2 * sigma**2), rtol=1e-3)
+
+
+@pytest.mark.parametrize("sigma", [0.05, 1.6])
+def test_float32_matches_float64_on_contact_displacements(sigma):
+    s = pushing_states(128, distance=0.625, speed=0.5, g=torch.Generator().manual_seed(5))
+    actions = sample_achievable(s[:, 6:9], 64, DEV, torch.Generator().manual_seed(6))
+    disp = DynamicsModel("kinematic", 0.2, 0.75).displacement(s[:, None], actions)
+    r32, r64 = cai_closed_form(disp, sigma), cai_closed_form(disp.double(), sigma)
+    assert torch.allclose(r32.double(), r64, rtol=1e-5, atol=0)
+
+
+def test_estimator_is_reproducible_and_resumes():
+    s = pushing_states(16, distance=0.625, speed=0.5, g=torch.Generator().manual_seed(7))
+    a, b = estimator(1.6, seed=11), estimator(1.6, seed=11)
+    assert torch.equal(a(s), b(s))
+    a(s)
+    b.load_state_dict(a.state_dict())
+    assert torch.equal(a(s), b(s))
+    assert not torch.equal(a(s), estimator(1.6, seed=12)(s))
+
+
+def test_estimator_works_under_inference_mode_with_a_residual_model():
+    model = DynamicsModel("residual", 0.2, 0.75, hidden_dims=[16, 16])
+    est = CAIEstimator(model, K=8, deviation=DEV, sigma=1.6, seed=0)
+    s = pushing_states(4, distance=0.625, speed=0.5, g=torch.Generator().manual_seed(8))
+    with torch.inference_mode():
+        r = est(s)
+    assert r.shape == (4,) and (r > 0).all()
+
+
+def test_adaptive_weight():
+    r = torch.tensor([0.0, 12e-5, 13.5e-5])
+    assert torch.allclose(adaptive_weight(r, 40.0, 12e-5, 1.5e-6), torch.tensor([40.0, 40.0, 50.0]))
