@@ -327,6 +327,15 @@ def ui(
     raise typer.Exit(subprocess.call(cmd))
 
 
+def _record_trace(experiment: str, out: Path) -> None:
+    """The CAI-vs-contact trace from the experiment's first finished CAIMAN single_object run, if any."""
+    from caiman.report.trace import find_caiman_run, record_cai_trace
+
+    run_id = find_caiman_run(experiment)
+    if run_id is not None:
+        record_cai_trace(run_id, out)
+
+
 @app.command()
 def report(
     experiment: Annotated[str | None, typer.Argument(help="experiment name (omit with --all)")] = None,
@@ -347,6 +356,8 @@ def report(
     command = shlex.join(["caiman", *sys.argv[1:]])
     if all_:
         check_reachable()
+        for name in ("paper-fig4", "smoke"):
+            _record_trace(name, Path("reports") / name)
         results = build_all(Path("reports"), command=command)
         if not results:
             typer.echo(f"no caiman experiments in {tracking_uri()}")
@@ -358,6 +369,8 @@ def report(
         State.catalog().experiment(experiment)  # unknown names fail here, before anything is written
         if from_export is None:
             check_reachable()
+        if from_export is None:
+            _record_trace(experiment, out or Path("reports") / experiment)
         results = [build_report(experiment, profile, out, source=from_export or "mlflow", command=command)]
     for res in results:
         typer.echo(
@@ -385,15 +398,15 @@ def _int_list(text: str, flag: str) -> list[int]:
 def bench_env_cmd(
     num_envs: Annotated[str, typer.Option("--num-envs", help="comma-separated env counts")] = "64,256,1024",
     as_json: Annotated[bool, typer.Option("--json", help="one JSON object")] = False,
-    task: Annotated[str, typer.Option("--task")] = "single_wall",
+    task: Annotated[str, typer.Option("--task")] = "single_object",
 ) -> None:
     """HL steps/s of the env, of raw batched physics and of a naive per-env loop; their ratios."""
     import json
 
-    from caiman.sim.bench import bench_env, format_env_bench
+    from caiman.sim.bench import bench_env, format_bench
 
     result = bench_env(_int_list(num_envs, "--num-envs"), task=State.catalog().task(task))
-    typer.echo(json.dumps(result, sort_keys=True) if as_json else format_env_bench(result))
+    typer.echo(json.dumps(result, sort_keys=True) if as_json else format_bench(result))
 
 
 @bench_app.command("cai")

@@ -88,9 +88,11 @@ def render_rollout(
     width: int = 640,
     height: int = 400,
     steps: int | None = None,
+    on_step: Callable[[TensorDict, dict], None] | None = None,
 ) -> list[np.ndarray]:
     """Run one episode of `policy` and write it as a GIF, one frame per HL step (fps 5 is real time).
 
+    `on_step(obs_before, extras)` sees every step (e.g. to record CAI and contact beside the frames).
     Returns the frames (height, width, 3) uint8.
     """
     out = Path(out)
@@ -104,7 +106,10 @@ def render_rollout(
     with _renderer(env, width, height) as renderer, torch.inference_mode():
         frames.append(_frame(renderer, env, cam))
         for _ in range(steps):
-            obs, _, dones, _ = env.step(policy(obs))
+            before = obs
+            obs, _, dones, extras = env.step(policy(obs))
+            if on_step is not None:
+                on_step(before, extras)
             if bool(dones[0]):
                 break  # the env has already reset: the last frame would show the next episode
             frames.append(_frame(renderer, env, cam))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import functools
 import os
 import random
@@ -63,13 +65,38 @@ def quiet_mlflow() -> None:
         logging.getLogger(name).setLevel(logging.WARNING)
 
 
+_READY: set[str] = set()
+
+
+@contextlib.contextmanager
+def _file_lock(path: Path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def client():
-    """An MlflowClient on the configured store (tracking and registry)."""
+    """An MlflowClient on the configured store (tracking and registry).
+
+    The first access to a new sqlite file creates and migrates its tables; two processes doing that at
+    once corrupt the migration, so it happens under a lock file beside the database, once per process.
+    """
     from mlflow.tracking import MlflowClient
 
     quiet_mlflow()
     uri = tracking_uri()
-    return MlflowClient(tracking_uri=uri, registry_uri=uri)
+    if not uri.startswith("sqlite:///") or uri in _READY:
+        return MlflowClient(tracking_uri=uri, registry_uri=uri)
+    db = Path(uri[len("sqlite:///") :])
+    with _file_lock(db.with_name(db.name + ".lock")):
+        c = MlflowClient(tracking_uri=uri, registry_uri=uri)  # constructing the store migrates it
+        c.search_registered_models(max_results=1)
+    _READY.add(uri)
+    return c
 
 
 def check_reachable(timeout_s: float = 5.0) -> None:

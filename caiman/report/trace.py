@@ -1,0 +1,92 @@
+"""Record the CAI-vs-contact trace (paper Fig. 6) from a trained CAIMAN run in the store.
+
+One deterministic episode of the run's final HL policy on its own task: per HL step the CAI of the
+reached state (from the run's final dynamics model, with the run's K, deviation and sigma) scaled to
+a maximum of 1, the binary robot-object contact, and the rendered frames.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from caiman.report.build import TRACE_FILE
+
+TASK = "single_object"
+FRAMES = 8  # frames in the strip above the plot
+
+
+def find_caiman_run(experiment: str, task: str = TASK) -> str | None:
+    """The run id of the newest FINISHED CAIMAN run on `task` in `experiment` (None if there is none)."""
+    from caiman.track.query import experiment_runs
+
+    runs = experiment_runs(experiment)
+    if runs.empty:
+        return None
+    ok = runs[(runs.task == task) & (runs.variant == "caiman") & (runs.status == "FINISHED")]
+    if ok.empty:
+        return None
+    return str(ok.sort_values(["seed", "start_time"]).iloc[0].run_id)
+
+
+def record_cai_trace(run_id: str, out: Path, seed: int = 0) -> Path:
+    """Write out/cai_contact_trace.npz from the run's artifacts; returns its path."""
+    import mlflow
+    import torch
+
+    from caiman.learn.dynamics import load_model
+    from caiman.learn.influence import CAIEstimator
+    from caiman.sim.render import render_rollout
+    from caiman.spec import RunSpec
+    from caiman.track.store import tracking_uri
+
+    uri = tracking_uri()
+    with tempfile.TemporaryDirectory() as tmp:
+        spec_path = mlflow.artifacts.download_artifacts(
+            run_id=run_id, artifact_path="spec.json", dst_path=tmp, tracking_uri=uri
+        )
+        spec = RunSpec.model_validate(json.loads(Path(spec_path).read_text()))
+        policy_path = mlflow.artifacts.download_artifacts(
+            run_id=run_id, artifact_path="policy/policy.pt", dst_path=tmp, tracking_uri=uri
+        )
+        model_path = mlflow.artifacts.download_artifacts(
+            run_id=run_id, artifact_path="dynamics/model.pt", dst_path=tmp, tracking_uri=uri
+        )
+        policy = torch.jit.load(policy_path)
+        model = load_model(model_path)
+        m = spec.method
+        cai = CAIEstimator(model, K=m.K, deviation=m.action_deviation, sigma=m.sigma, seed=seed)
+        values: list[float] = []
+        contact: list[float] = []
+
+        def on_step(obs, extras) -> None:
+            values.append(float(cai(extras["next_state"])[0]))
+            contact.append(float(extras["contact"][0]))
+
+        frames = render_rollout(
+            spec.task,
+            lambda obs: policy(obs["policy"]),
+            Path(tmp) / "episode.gif",
+            seed=seed,
+            width=320,
+            height=200,
+            on_step=on_step,
+        )
+    raw = np.asarray(values)
+    scaled = raw / raw.max() if raw.max() > 0 else raw
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / TRACE_FILE
+    picks = np.linspace(1, len(frames) - 1, min(FRAMES, len(frames) - 1)).round().astype(int)
+    np.savez(
+        path,
+        cai=scaled,
+        cai_raw=raw,
+        contact=np.asarray(contact),
+        frames=np.stack([frames[i] for i in picks]).astype(np.uint8),
+        frame_steps=picks - 1,
+        hl_dt=spec.task.hl_dt,
+    )
+    return path
