@@ -197,7 +197,7 @@ class MethodSpec(Strict):
     action_deviation: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = Field(
         default=(0.3, 0.3, 0.4), description="CAI: half-widths around the current velocity (m/s, m/s, rad/s)"
     )
-    sigma: PositiveFloat = Field(default=1.6, description="CAI: std of the object transition Gaussian (m)")
+    sigma: PositiveFloat = Field(default=0.5, description="CAI: std of the object transition Gaussian (m)")
     eps_p: PositiveFloat = Field(default=0.75, description="CAI: kinematic-prior distance threshold (m)")
     rnd_state: Literal["full", "object"] | None = Field(
         default=None, description="RND only: which state the bonus sees"
