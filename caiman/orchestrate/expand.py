@@ -107,7 +107,7 @@ def expand(
         if cli_sets:
             layers.append(Layer("--set", cli_sets))
         for task in group.tasks:
-            iterations = _iterations(exp, prof, task)
+            iterations = task_iterations(prof, task, exp.iterations)
             for method in group.methods:
                 for seed in seeds:
                     runs.append(
@@ -134,12 +134,13 @@ def expand(
     return runs
 
 
-def _iterations(exp: ExperimentSpec, prof: ProfileSpec, task: str) -> int | None:
+def task_iterations(prof: ProfileSpec, task: str, fallback: dict[str, int] | None = None) -> int | None:
+    """Iterations for `task`: the profile's (for every task, or per task), else `fallback[task]`, else None."""
     if isinstance(prof.iterations, int):
         return prof.iterations
     if isinstance(prof.iterations, dict) and task in prof.iterations:
         return prof.iterations[task]
-    return exp.iterations.get(task)
+    return (fallback or {}).get(task)
 
 
 def _check_names(catalog: Catalog, exp: ExperimentSpec, source: str) -> None:
@@ -197,9 +198,7 @@ def resolve_single(
     layers = [Layer(catalog.source("profiles", profile), prof.set)]
     if cli_sets:
         layers.append(Layer("--set", cli_sets))
-    iterations = prof.iterations if isinstance(prof.iterations, int) else None
-    if isinstance(prof.iterations, dict):
-        iterations = prof.iterations.get(task)
+    iterations = task_iterations(prof, task)
     return resolve_run(
         catalog,
         experiment="adhoc",

@@ -11,7 +11,7 @@ from typing import Any
 
 from caiman.catalog import Catalog
 from caiman.errors import SpecError
-from caiman.orchestrate.expand import Layer, resolve_profile, resolve_run
+from caiman.orchestrate.expand import Layer, resolve_profile, resolve_run, task_iterations
 from caiman.spec import RunSpec
 
 PAPER_EXPERIMENT = "paper-transfer"
@@ -44,12 +44,7 @@ def transfer_specs(
     )
     layers = [*profile_layers, *([Layer("--set", cli_sets)] if cli_sets else [])]
     seeds = seeds if seeds is not None else (prof.seeds if prof.seeds is not None else paper.seeds)
-    if isinstance(prof.iterations, int):
-        iterations = prof.iterations
-    elif isinstance(prof.iterations, dict) and target in prof.iterations:
-        iterations = prof.iterations[target]
-    else:
-        iterations = paper.iterations.get(target)
+    iterations = task_iterations(prof, target, paper.iterations)
     variants = [(PRETRAINED, source)] + ([(SCRATCH, None)] if scratch else [])
     specs = []
     for variant, residual_from in variants:
