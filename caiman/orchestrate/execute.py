@@ -102,8 +102,9 @@ def _pinned_residual(spec: RunSpec, tracker) -> Path:
     import mlflow
 
     from caiman.track.registry import model_name, resolve_residual
+    from caiman.track.store import retry_locked
 
-    pinned = tracker.client.get_run(tracker.run_id).data.tags.get("caiman.residual_version")
+    pinned = retry_locked(tracker.client.get_run)(tracker.run_id).data.tags.get("caiman.residual_version")
     if not pinned:
         version, path = resolve_residual(spec.residual_from, spec.residual_alias)
         tracker.set_tags({"caiman.residual_version": version, "caiman.residual_alias": spec.residual_alias})

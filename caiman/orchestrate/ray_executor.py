@@ -7,8 +7,9 @@ URI and work folder, so a local Ray (`num_cpus=2`) and a real cluster behave ali
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
-from caiman.orchestrate.sweep import RunState, SweepResult, initial_states, threads_per_worker
+from caiman.orchestrate.sweep import RunState, SweepResult, initial_states, mark_lost
 from caiman.spec import RunSpec
 
 
@@ -23,6 +24,23 @@ def _ray_task(spec_json: str, nthread: int, gifs: bool) -> tuple[str, float | No
     return outcome.status, outcome.final_success
 
 
+def absolute_uri(uri: str) -> str:
+    """A relative sqlite URI made absolute: workers start in folders of their own."""
+    prefix = "sqlite:///"
+    if uri.startswith(prefix) and not uri.startswith(prefix + "/"):
+        return prefix + str(Path(uri[len(prefix) :]).resolve())
+    return uri
+
+
+def cpus_per_task(workers: int) -> int:
+    """The cluster's CPUs split over `workers`, never more than the largest node has (or nothing runs)."""
+    import ray
+
+    total = int(ray.cluster_resources().get("CPU", 1))
+    largest = max((int(n["Resources"].get("CPU", 0)) for n in ray.nodes() if n.get("Alive")), default=1)
+    return max(1, min(total // max(1, workers), largest))
+
+
 def run_ray(
     specs: list[RunSpec],
     address: str | None = None,
@@ -31,7 +49,11 @@ def run_ray(
     gifs: bool = True,
     num_cpus: int | None = None,
 ) -> SweepResult:
-    """Run `specs` as Ray tasks (`num_cpus` each: the cores split over `workers`), with `retries` retries."""
+    """Run `specs` as Ray tasks (the cluster's cores split over `workers`), with `retries` retries.
+
+    Without `address` a local Ray with `num_cpus` CPUs (default: all) is started, unless Ray is
+    initialised already.
+    """
     import ray
 
     from caiman.orchestrate.execute import workdir_root
@@ -39,16 +61,22 @@ def run_ray(
 
     states = initial_states(specs)
     env_vars = {
-        "MLFLOW_TRACKING_URI": tracking_uri(),
+        "MLFLOW_TRACKING_URI": absolute_uri(tracking_uri()),
         "CAIMAN_WORKDIR": str(workdir_root().resolve()),
         "CAIMAN_EVAL_GIFS": os.environ.get("CAIMAN_EVAL_GIFS", "1"),
         "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
     }
     if not ray.is_initialized():
         kwargs = {"address": address} if address else {"num_cpus": num_cpus or os.cpu_count()}
-        ray.init(include_dashboard=False, runtime_env={"env_vars": env_vars}, **kwargs)
-    per_run = threads_per_worker(workers) if not address else max(1, num_cpus or 1)
-    task = ray.remote(num_cpus=per_run, max_retries=retries, retry_exceptions=True)(_ray_task)
+        ray.init(include_dashboard=False, **kwargs)
+    per_run = cpus_per_task(workers)
+    # The environment goes with each task, so a Ray initialised by the caller gets it too.
+    task = ray.remote(
+        num_cpus=per_run,
+        max_retries=retries,
+        retry_exceptions=True,
+        runtime_env={"env_vars": env_vars},
+    )(_ray_task)
     pending: dict = {}
     for st in states:
         if st.status == "PENDING":
@@ -63,4 +91,6 @@ def run_ray(
                 st.iteration = st.spec.train.iterations
             except Exception as exc:
                 st.status, st.error = "FAILED", str(exc).strip().splitlines()[-1][:500]
+                if mark_lost(st.spec, st.error) == "FINISHED":  # a worker lost after finishing its run
+                    st.status, st.error = "FINISHED", None
     return SweepResult(states)

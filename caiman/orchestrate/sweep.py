@@ -12,6 +12,7 @@ import os
 import queue as queue_mod
 import signal
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -89,6 +90,29 @@ def _worker(spec_json: str, nthread: int, q, gifs: bool) -> None:
         q.put(("done", spec.hash, outcome.status, outcome.final_success, outcome.error))
     except KeyboardInterrupt:
         q.put(("done", spec.hash, "FAILED", None, "interrupted"))
+    except Exception as exc:  # outside training (store, registry, bad input): report it, not an exit code
+        traceback.print_exc()
+        q.put(("done", spec.hash, "FAILED", None, f"{type(exc).__name__}: {exc}"))
+
+
+def mark_lost(spec: RunSpec, reason: str) -> str | None:
+    """A worker died without a word (SIGKILL, OOM, segfault): record its MLflow run FAILED, unless the
+    run got to FINISHED first. Returns the run's status in the store (None when it has no run)."""
+    from caiman.track.run import find_run
+    from caiman.track.store import client, ensure_experiment, retry_locked
+
+    try:
+        run = find_run(ensure_experiment(spec.experiment), spec.hash)
+        if run is None:
+            return None
+        if run.info.status == "RUNNING":
+            c = client()
+            retry_locked(c.set_tag)(run.info.run_id, "caiman.error", reason[:5000])
+            retry_locked(c.set_terminated)(run.info.run_id, "FAILED")
+            return "FAILED"
+        return run.info.status
+    except Exception:  # the store itself may be what failed; the sweep's own record stands
+        return None
 
 
 def run_local(
@@ -126,6 +150,8 @@ def run_local(
                 del procs[h]
                 if st.status == "RUNNING":  # died without reporting (SIGKILL, segfault, OOM)
                     st.status, st.error = "FAILED", f"worker exited with code {p.exitcode}"
+                    if mark_lost(st.spec, st.error) == "FINISHED":  # it died after finishing its run
+                        st.status, st.error, st.iteration = "FINISHED", None, st.spec.train.iterations
                 if st.status == "FAILED" and st.attempts <= retries:
                     st.status = "PENDING"
                     todo.append(st)

@@ -27,13 +27,18 @@ def register_residual(c, run_id: str, spec: RunSpec) -> str:
     except Exception as exc:
         if "already exists" not in str(exc).lower():
             raise
-    run = retry_locked(c.get_run)(run_id)
-    version = retry_locked(c.create_model_version)(
-        name,
-        source=f"{run.info.artifact_uri}/dynamics",
-        run_id=run_id,
-        tags={"caiman.hash": spec.hash, "caiman.seed": str(spec.seed), "caiman.profile": spec.profile},
-    )
+    # A run resumed after dying between registering and finishing must not add a second version.
+    existing = retry_locked(c.search_model_versions)(f"name = '{name}' and run_id = '{run_id}'")
+    if existing:
+        version = min(existing, key=lambda v: int(v.version))
+    else:
+        run = retry_locked(c.get_run)(run_id)
+        version = retry_locked(c.create_model_version)(
+            name,
+            source=f"{run.info.artifact_uri}/dynamics",
+            run_id=run_id,
+            tags={"caiman.hash": spec.hash, "caiman.seed": str(spec.seed), "caiman.profile": spec.profile},
+        )
     retry_locked(c.set_registered_model_alias)(name, f"seed{spec.seed}", version.version)
     return str(version.version)
 

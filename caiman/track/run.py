@@ -22,6 +22,7 @@ from caiman.track.store import client, ensure_experiment, retry_locked
 HASH_TAG = "caiman.hash"
 PROGRESS_KEY = "progress/iteration"
 MAX_PARAM_CHARS = 500
+MAX_BATCH_METRICS = 1000  # the REST API's limit per log_batch
 
 
 def flatten(data: Any, prefix: str = "") -> dict[str, str]:
@@ -113,13 +114,22 @@ class RunTracker:
         from mlflow.entities import Metric
 
         now = int(time.time() * 1000)
-        metrics = []
+        batch: list = []
         for step, row in rows:
-            for key, value in row.items():
-                metrics.append(Metric(key, float(value), now, step))
-            metrics.append(Metric(PROGRESS_KEY, float(step), now, step))  # last: marks the row complete
-        for i in range(0, len(metrics), 1000):
-            retry_locked(self.client.log_batch)(self.run_id, metrics=metrics[i : i + 1000])
+            # Batches hold whole rows, each closed by its progress marker: a crash between two
+            # batches leaves complete rows only, so a resume (which relogs the rows after the last
+            # marker) repeats no step of any metric.
+            metrics = [Metric(key, float(value), now, step) for key, value in row.items()]
+            metrics.append(Metric(PROGRESS_KEY, float(step), now, step))
+            if batch and len(batch) + len(metrics) > MAX_BATCH_METRICS:
+                retry_locked(self.client.log_batch)(self.run_id, metrics=batch)
+                batch = []
+            batch.extend(metrics)
+            while len(batch) > MAX_BATCH_METRICS:  # one row wider than a batch: split it, marker last
+                retry_locked(self.client.log_batch)(self.run_id, metrics=batch[:MAX_BATCH_METRICS])
+                batch = batch[MAX_BATCH_METRICS:]
+        if batch:
+            retry_locked(self.client.log_batch)(self.run_id, metrics=batch)
 
     def log_checkpoint(self, path: Path, iteration: int) -> None:
         retry_locked(self.client.log_artifact)(self.run_id, str(path), "checkpoints")

@@ -1,0 +1,229 @@
+"""A real sweep into a real sqlite MLflow store, at the smoke budget.
+
+One module-scoped sweep (4 runs, 2 parallel workers, through the CLI) is checked from several sides:
+`caiman status` before and after, what MLflow holds for every run, the registered residuals, and a
+second invocation that runs nothing. Tests that write to the store work on a copy of it.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+import torch
+
+from caiman.catalog import Catalog
+from caiman.orchestrate.expand import expand
+from caiman.track.run import HASH_TAG, flatten
+
+from .tracking import run_cli, steps, use_store, write_experiment
+
+EXPERIMENT = "quad"
+GROUPS = [{"tasks": ["single_object"], "methods": ["caiman", "heuristics"]}]
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    """status; sweep --workers 2 (2 methods x 2 seeds); status; the same sweep again."""
+    folder = tmp_path_factory.mktemp("sweep")
+    with pytest.MonkeyPatch.context() as mp:
+        use_store(folder, mp)
+        registry = write_experiment(
+            folder / "catalog", EXPERIMENT, GROUPS, seeds=[0, 1], profiles={"smoke": {"seeds": [0, 1]}}
+        )
+        reg = ("--registry", str(registry))
+        before = run_cli(*reg, "status", EXPERIMENT)
+        first = run_cli(*reg, "sweep", EXPERIMENT, "--workers", "2", "--no-gifs")
+        after = run_cli(*reg, "status", EXPERIMENT)
+        mtimes = {p: p.stat().st_mtime_ns for p in (folder / ".caiman" / "runs").rglob("*") if p.is_file()}
+        second = run_cli(*reg, "sweep", EXPERIMENT, "--workers", "2", "--no-gifs")
+        yield SimpleNamespace(
+            folder=folder,
+            registry=registry,
+            specs=expand(Catalog([registry]), EXPERIMENT),
+            before=before,
+            first=first,
+            after=after,
+            second=second,
+            mtimes=mtimes,
+        )
+
+
+@pytest.fixture
+def store(swept, monkeypatch):
+    """The swept store, read-only."""
+    use_store(swept.folder, monkeypatch, copy=False)
+    return swept
+
+
+def _runs():
+    from caiman.track.query import experiment_runs
+
+    return experiment_runs(EXPERIMENT)
+
+
+def _status_rows(out: str) -> dict[str, list[str]]:
+    """hash -> [task, method, seed, hash, status, iteration, last success, duration]."""
+    rows = [[c.strip() for c in line.split("│")[1:-1]] for line in out.splitlines() if line.startswith("│")]
+    return {r[3]: r for r in rows if len(r) == 8 and r[3] != "hash"}
+
+
+def test_status_lists_missing_runs_then_finished(store) -> None:
+    hashes = {s.hash for s in store.specs}
+    assert store.before.code == 0, store.before.err
+    before = _status_rows(store.before.out)
+    assert set(before) == hashes and {r[4] for r in before.values()} == {"MISSING"}
+    assert store.before.out.strip().endswith("4 missing")
+    assert store.after.code == 0, store.after.err
+    after = _status_rows(store.after.out)
+    assert set(after) == hashes and {r[4] for r in after.values()} == {"FINISHED"}
+    assert {r[5] for r in after.values()} == {"6/6"}
+    assert store.after.out.strip().endswith("4 finished")
+
+
+def test_parallel_sweep_records_every_run(store) -> None:
+    from caiman.track.store import client
+
+    assert store.first.code == 0, store.first.err
+    assert "4 runs: 4 finished" in store.first.out
+    runs = _runs()
+    assert sorted(runs.hash) == sorted(s.hash for s in store.specs)  # one MLflow run per hash
+    assert set(runs.status) == {"FINISHED"}
+    c = client()
+    by_hash = {s.hash: s for s in store.specs}
+    for row in runs.itertuples():
+        spec = by_hash[row.hash]
+        run = c.get_run(row.run_id)
+        assert run.info.run_name == f"single_object-{spec.variant}-s{spec.seed}"
+        assert run.data.params == flatten(spec.model_dump(mode="json"))
+        tags = run.data.tags
+        expected = {
+            HASH_TAG: spec.hash,
+            "caiman.experiment": EXPERIMENT,
+            "caiman.task": "single_object",
+            "caiman.method": spec.method.name,
+            "caiman.variant": spec.variant,
+            "caiman.seed": str(spec.seed),
+            "caiman.profile": "smoke",
+            "caiman.checkpoint_iteration": "6",
+        }
+        assert {k: tags.get(k) for k in expected} == expected
+        assert len(tags["caiman.git_commit"]) == 40 and '"mlflow"' in tags["caiman.versions"]
+        # every history complete: each training metric at 1..6, evaluations at 0, 3, 6, no repeats
+        assert steps(row.run_id, "progress/iteration") == list(range(7))
+        for key in ("reward/total", "loss/surrogate", "perf/steps_per_s", "policy/action_std"):
+            assert steps(row.run_id, key) == list(range(1, 7)), key
+        assert steps(row.run_id, "eval/success_rate") == [0, 3, 6]
+        if spec.method.name == "caiman":
+            assert steps(row.run_id, "cai/mean") == list(range(1, 7))
+        artifacts = {
+            a.path for folder in ("", "checkpoints", "policy") for a in c.list_artifacts(row.run_id, folder)
+        }
+        assert {"spec.json", "checkpoints/checkpoint.pt", "policy/policy.pt"} <= artifacts
+        dynamics = {a.path for a in c.list_artifacts(row.run_id, "dynamics")}
+        assert dynamics == ({"dynamics/model.pt"} if spec.method.name == "caiman" else set())
+    # the two workers really ran side by side
+    spans = sorted(zip(runs.start_time, runs.end_time, strict=True))
+    assert any(b_start < a_end for (_, a_end), (b_start, _) in zip(spans, spans[1:], strict=False))
+
+
+def test_second_invocation_runs_nothing(store) -> None:
+    assert store.second.code == 0, store.second.err
+    assert "4 runs: 4 skipped" in store.second.out
+    assert len(_runs()) == 4
+    now = {p: p.stat().st_mtime_ns for p in store.mtimes}
+    assert now == store.mtimes  # no worker touched a checkpoint
+
+
+def test_finished_caiman_runs_register_their_residual(store) -> None:
+    from caiman.track.store import client
+
+    c = client()
+    runs = _runs().set_index("hash")
+    caiman = {s.seed: runs.loc[s.hash, "run_id"] for s in store.specs if s.method.name == "caiman"}
+    versions = c.search_model_versions("name = 'residual-single_object'")
+    assert sorted(v.run_id for v in versions) == sorted(caiman.values())  # one version per run
+    for seed, run_id in caiman.items():
+        mv = c.get_model_version_by_alias("residual-single_object", f"seed{seed}")
+        assert mv.run_id == run_id and mv.tags["caiman.seed"] == str(seed)
+    assert not c.search_model_versions("name = 'residual-single_object' and run_id = 'x'")
+
+
+def _final_dynamics(folder: Path, spec) -> dict[str, torch.Tensor]:
+    state = torch.load(folder / ".caiman" / "runs" / spec.hash / "checkpoint.pt", weights_only=False)
+    assert state["iteration"] == spec.train.iterations
+    return state["dynamics"]["model"]
+
+
+def _assert_same_weights(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+
+
+def test_transfer_loads_the_registered_residual(store, tmp_path: Path, monkeypatch) -> None:
+    from caiman.learn.trainer import Trainer
+    from caiman.orchestrate.transfer import transfer_specs
+    from caiman.track.registry import resolve_residual
+
+    catalog = Catalog([store.registry])
+    source = {s.seed: s for s in store.specs if s.method.name == "caiman"}
+    for alias, seed in (("seed0", 0), ("seed1", 1), ("latest", None)):
+        version, path = resolve_residual("single_object", alias)
+        if seed is None:  # latest: the newest version, whichever seed finished last
+            versions = {s: resolve_residual("single_object", f"seed{s}")[0] for s in source}
+            seed = max(versions, key=lambda s: int(versions[s]))
+            assert version == versions[seed]
+        spec = transfer_specs(catalog, "single_object", "single_wall", "smoke", [seed], alias, scratch=False)[
+            0
+        ]
+        trainer = Trainer(spec, tmp_path / alias, nthread=1, residual_init=path)
+        _assert_same_weights(trainer.dynamics.model.state_dict(), _final_dynamics(store.folder, source[seed]))
+    fresh = Trainer(spec, tmp_path / "fresh", nthread=1).dynamics.model.state_dict()
+    assert any(not torch.equal(fresh[k], trainer.dynamics.model.state_dict()[k]) for k in fresh)
+
+
+def test_execute_starts_a_transfer_run_from_the_registered_residual(
+    store, tmp_path: Path, monkeypatch
+) -> None:
+    """`execute` of a residual_from spec: the trainer starts from the registered weights and the run
+    records which version it took (on a copy of the store: this writes a run)."""
+    from caiman.learn import trainer as trainer_module
+    from caiman.orchestrate.execute import execute
+    from caiman.orchestrate.transfer import transfer_specs
+    from caiman.track.store import client
+
+    shutil.copyfile(store.folder / "mlflow.db", tmp_path / "mlflow.db")
+    use_store(tmp_path, monkeypatch, copy=False)
+    spec = transfer_specs(
+        Catalog([store.registry]), "single_object", "single_wall", "smoke", [1], "seed1", False
+    )[0]
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def train(self):
+        seen["weights"] = {k: v.clone() for k, v in self.dynamics.model.state_dict().items()}
+        raise Stop("stop before training")
+
+    monkeypatch.setattr(trainer_module.Trainer, "train", train)
+    outcome = execute(spec, nthread=1, gifs=False)
+    assert outcome.status == "FAILED" and "Stop" in outcome.error
+    source = next(s for s in store.specs if s.method.name == "caiman" and s.seed == 1)
+    _assert_same_weights(seen["weights"], _final_dynamics(store.folder, source))
+    tags = client().get_run(outcome.run_id).data.tags
+    assert tags["caiman.residual_from"] == "single_object" and tags["caiman.residual_alias"] == "seed1"
+    mv = client().get_model_version_by_alias("residual-single_object", "seed1")
+    assert tags["caiman.residual_version"] == str(mv.version)
+
+
+def test_ray_workers_get_an_absolute_store(tmp_path: Path, monkeypatch) -> None:
+    from caiman.orchestrate.ray_executor import absolute_uri
+
+    monkeypatch.chdir(tmp_path)
+    assert absolute_uri("sqlite:///mlflow.db") == f"sqlite:///{tmp_path.resolve()}/mlflow.db"
+    assert absolute_uri(f"sqlite:///{tmp_path}/x.db") == f"sqlite:///{tmp_path}/x.db"
+    assert absolute_uri("http://127.0.0.1:5000") == "http://127.0.0.1:5000"
