@@ -28,7 +28,7 @@ soak: install
 	$(BIN)/pytest -q -m soak
 
 demo: install
-	$(BIN)/caiman sweep smoke
+	$(BIN)/caiman sweep smoke --workers 2
 	$(BIN)/caiman report smoke
 
 report: install

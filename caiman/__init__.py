@@ -1,3 +1,9 @@
 """caiman: causal action influence for whole-body object pushing, on MuJoCo."""
 
+import os as _os
+
+# torch's OpenMP threads busy-wait by default and starve mujoco.batch's threads (DESIGN.md: 120 -> 170
+# batch steps/s); set before anything imports torch.
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 __version__ = "0.1.0"

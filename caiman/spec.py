@@ -258,7 +258,12 @@ class NetworkSpec(Strict):
 class DynamicsTrainSpec(Strict):
     """Online training of the learned dynamics (residual or full MLP)."""
 
-    hidden_dims: list[PositiveInt] = Field(default_factory=lambda: [128, 128])
+    hidden_dims: list[PositiveInt] = Field(default_factory=lambda: [64, 64])
+    # [64, 64] and ReLU, not [128, 128] and ELU: CAI evaluates this MLP on N x K = 16k inputs per HL
+    # step (cai_share 0.36 -> see `caiman bench cai`), and a planar object's residual is a smooth, low-
+    # dimensional function. ReLU, not ELU: CAI evaluates this MLP on N x K = 16k inputs per HL step, where ELU's expm1 took a
+    # third of the CAI estimate (profiled at 256 envs).
+    activation: Literal["relu", "elu", "tanh"] = "relu"
     learning_rate: PositiveFloat = 1e-3
     batch_size: PositiveInt = Field(default=1024, description="transitions per gradient step (-)")
     updates_per_iteration: Annotated[int, Field(ge=0)] = Field(

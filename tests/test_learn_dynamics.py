@@ -240,3 +240,25 @@ def test_save_and_load_model_into_a_fresh_model(tmp_path):
     assert torch.equal(load_model(tmp_path / "residual.pt")(s, act), expected)
     with pytest.raises(ValueError, match="kind"):
         _learner("learned").load_model(tmp_path / "residual.pt")
+
+
+def test_factored_first_layer_equals_the_plain_mlp() -> None:
+    """The split first layer (state part once per state) computes the same function as the MLP on the
+    normalised concatenation, for broadcast CAI shapes (N, 1, 12) x (N, K, 3)."""
+    from caiman.learn.dynamics import _features
+
+    torch.manual_seed(0)
+    for kind in ("residual", "learned"):
+        model = DynamicsModel(kind, dt=0.2, eps_p=0.75)
+        for p in model.mlp.parameters():
+            torch.nn.init.normal_(p, std=0.3)
+        state, action = torch.randn(256, 12), torch.randn(256, 3)
+        model.update_normalization(state, action)
+        s, a = torch.randn(8, 1, 12), torch.randn(8, 16, 3)
+        se = s.expand(8, 16, 12)
+        prior = kinematic_prior(se, a, 0.2, 0.75) - se[..., 3:5]
+        x = _features(se, a)
+        if kind == "residual":
+            x = torch.cat((x, prior / 0.2), -1)
+        plain = 0.2 * model.mlp(model.normalizer(x)) + (prior if kind == "residual" else 0.0)
+        torch.testing.assert_close(model.displacement(s, a), plain, rtol=1e-5, atol=1e-6)

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Literal
 
 import torch
+import torch.nn.functional as F
 from rsl_rl.modules import MLP, EmpiricalNormalization
 from torch import Tensor, nn
 
@@ -50,15 +51,20 @@ def kinematic_displacement(state: Tensor, action: Tensor, dt: float, eps_p: floa
     return torch.where(pushing, dt * speed * d, torch.zeros_like(speed * d))
 
 
-def _features(state: Tensor, action: Tensor) -> Tensor:
-    """MLP inputs: object position, robot relative to the object (world and object frame), headings as
-    cos/sin, velocities and the action; (..., 19)."""
+def _state_features(state: Tensor) -> Tensor:
+    """The state's MLP inputs: object position, robot relative to the object (world and object frame),
+    headings as cos/sin, velocities; (..., 16)."""
     p_o, yaw_r, yaw_o = state[..., 3:5], state[..., 2], state[..., 5]
     rel = state[..., 0:2] - p_o
     c, s = torch.cos(yaw_o), torch.sin(yaw_o)
     rel_obj = torch.stack((c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]), dim=-1)
     heading = torch.stack((torch.cos(yaw_r), torch.sin(yaw_r), c, s), dim=-1)
-    return torch.cat((p_o, rel, rel_obj, heading, state[..., 6:12], action), dim=-1)
+    return torch.cat((p_o, rel, rel_obj, heading, state[..., 6:12]), dim=-1)
+
+
+def _features(state: Tensor, action: Tensor) -> Tensor:
+    """MLP inputs: the state's features, then the action; (..., 19)."""
+    return torch.cat((_state_features(state), action), dim=-1)
 
 
 class DynamicsModel(nn.Module):
@@ -122,14 +128,32 @@ class DynamicsModel(nn.Module):
         CAI is translation invariant, so it uses this (finer in float32 than absolute positions).
         """
         shape = torch.broadcast_shapes(state.shape[:-1], action.shape[:-1])
-        state = state.expand(*shape, STATE_DIM)
         action = action.expand(*shape, ACTION_DIM)
-        prior = kinematic_displacement(state, action, self.dt, self.eps_p) if self.kind != "learned" else None
+        prior = None
+        if self.kind != "learned":
+            prior = kinematic_displacement(state.expand(*shape, STATE_DIM), action, self.dt, self.eps_p)
         if self.mlp is None:
             return prior
-        x = self.normalizer(self._inputs(state, action, prior))
-        out = self.dt * self.mlp(x)
+        out = self.dt * self._mlp_factored(
+            state, action if prior is None else torch.cat((action, prior / self.dt), -1)
+        )
         return out if prior is None else prior + out
+
+    def _mlp_factored(self, state: Tensor, action_part: Tensor) -> Tensor:
+        """The MLP on [state features, action part], with the first (affine) layer split in two so the
+        state's part is computed once per state, not once per sampled action (CAI: N states x K actions).
+        Same function as normalising the concatenation and applying the MLP."""
+        xs = _state_features(state)
+        ns = xs.shape[-1]
+        norm = self.normalizer
+        mean, std = norm._mean.squeeze(0), norm._std.squeeze(0) + norm.eps
+        xs = (xs - mean[:ns]) / std[:ns]
+        xa = (action_part - mean[ns:]) / std[ns:]
+        first, *rest = list(self.mlp)
+        h = F.linear(xs, first.weight[:, :ns], first.bias) + F.linear(xa, first.weight[:, ns:])
+        for layer in rest:
+            h = layer(h)
+        return h
 
     def forward(self, state: Tensor, action: Tensor) -> Tensor:
         """Predicted mean next object position p'_o, (..., 2)."""
@@ -229,7 +253,7 @@ class DynamicsLearner:
         device: str | torch.device = "cpu",
     ) -> None:
         self.device = torch.device(device)
-        self.model = DynamicsModel(kind, dt, eps_p, spec.hidden_dims).to(self.device)
+        self.model = DynamicsModel(kind, dt, eps_p, spec.hidden_dims, spec.activation).to(self.device)
         self.spec = spec
         self.buffer = ReplayBuffer(spec.buffer_size, self.device)
         self.generator = torch.Generator(device=self.device)

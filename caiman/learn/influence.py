@@ -27,16 +27,16 @@ def sample_achievable(
 
 
 def pairwise_sq_dist(means: Tensor) -> Tensor:
-    """D_ik = |mu_i - mu_k|^2 from exact coordinate differences: (N, K, d) -> (N, K, K).
+    """D_ik = |mu_i - mu_k|^2: (N, K, d) -> (N, K, K).
 
-    Not the |a|^2 + |b|^2 - 2ab expansion (torch.cdist), which cancels catastrophically in float32 when
-    the spread is tiny relative to the means.
+    The |a|^2 + |b|^2 - 2ab expansion (one batched matmul) cancels in float32 when the spread is tiny
+    relative to the means, so the means are centred per row first: then |a|^2 is of the order of the
+    spread itself and the expansion keeps ~1e-6 relative precision (tested against float64).
     """
-    dist = torch.zeros(means.shape[0], means.shape[1], means.shape[1], dtype=means.dtype, device=means.device)
-    for j in range(means.shape[-1]):
-        x = means[..., j]
-        dist.add_((x[:, :, None] - x[:, None, :]).square())
-    return dist
+    x = means - means.mean(dim=1, keepdim=True)
+    sq = x.square().sum(-1)
+    dist = torch.baddbmm(sq[:, :, None] + sq[:, None, :], x, x.transpose(1, 2), alpha=-2.0)
+    return dist.clamp_min_(0.0)
 
 
 def _neg_log_mean_exp(dist: Tensor, scale: float) -> Tensor:

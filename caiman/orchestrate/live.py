@@ -35,6 +35,8 @@ class LiveTable:
 
     def __exit__(self, *exc) -> None:
         self.live.__exit__(*exc)
+        if not self.console.is_terminal:
+            self.console.line()  # rich leaves a non-terminal's last line open
 
     def update(self, states, force: bool = False) -> None:
         now = time.time()
