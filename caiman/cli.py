@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -324,7 +325,9 @@ def ui(
     if root:
         cmd += ["--default-artifact-root", root]
     typer.echo(f"MLflow UI on http://{host}:{port} (store {uri}); Ctrl-C stops it")
-    raise typer.Exit(subprocess.call(cmd))
+    # MLflow 3.18's background job workers make the server start 3x slower; the UI does not use them.
+    env = {"MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false", **os.environ}
+    raise typer.Exit(subprocess.call(cmd, env=env))
 
 
 def _record_trace(experiment: str, out: Path) -> None:
