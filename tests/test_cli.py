@@ -190,3 +190,17 @@ def test_errors_have_no_traceback_in_a_real_process(user_registry: Path) -> None
         res = subprocess.run([str(exe), *args], capture_output=True, text=True, env=env)
         assert res.returncode == 2, res
         assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+
+
+def test_yaml_is_loaded_safely(cli, user_registry: Path, tmp_path: Path) -> None:
+    """A python-object tag is refused as malformed YAML, and nothing it names is run."""
+    marker = tmp_path / "pwned"
+    (user_registry / "tasks" / "evil.yaml").write_text(
+        f"object: !!python/object/apply:os.system ['touch {marker}']\n"
+    )
+    _write(user_registry / "exp.yaml", {"seeds": [0], "groups": [{"tasks": ["evil"], "methods": ["caiman"]}]})
+    res = cli("--registry", str(user_registry), "show", str(user_registry / "exp.yaml"))
+    assert res.code == 2 and "evil.yaml" in res.err and "malformed YAML" in res.err
+    assert not marker.exists()
+    res = cli("show", "smoke", "--set", f"train.num_envs=!!python/object/apply:os.system ['touch {marker}']")
+    assert res.code == 2 and not marker.exists()
