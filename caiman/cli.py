@@ -279,7 +279,17 @@ def transfer(
         State.catalog(), source, target, profile, seed_list, alias, scratch, parse_set_args(set_ or [])
     )
     check_reachable()
-    hint = "`caiman sweep smoke` (profile smoke) or `caiman sweep paper-fig4` trains and registers it"
+    cat = State.catalog()
+    producers = [
+        name
+        for name in cat.names("experiments")
+        if any(source in g.tasks and "caiman" in g.methods for g in cat.experiment(name).groups)
+    ]
+    hint = (
+        " or ".join(f"`caiman sweep {p}`" for p in producers) + " trains and registers it"
+        if producers
+        else f"`caiman run --task {source} --method caiman` trains and registers it"
+    )
     version, _ = resolve_residual(
         source, alias, producer_hint=f"no CAIMAN run on {source} has finished; {hint}"
     )

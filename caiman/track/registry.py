@@ -48,6 +48,11 @@ def resolve_residual(task: str, alias: str = "latest", producer_hint: str = "") 
     import mlflow
 
     name = model_name(task)
+    hint = producer_hint or f"a finished CAIMAN run on {task} registers it (e.g. `caiman sweep smoke`)"
+    uri = tracking_uri()
+    if uri.startswith("sqlite:///") and not Path(uri[len("sqlite:///") :]).is_file():
+        # no store yet: say so without creating one
+        raise SpecError("--from", f"no registered model {name}@{alias} ({uri} does not exist); {hint}")
     c = client()
     try:
         mv = retry_locked(c.get_model_version_by_alias)(name, alias) if alias != "latest" else None
@@ -57,7 +62,6 @@ def resolve_residual(task: str, alias: str = "latest", producer_hint: str = "") 
                 raise LookupError
             mv = max(versions, key=lambda v: int(v.version))
     except Exception:
-        hint = producer_hint or f"a finished CAIMAN run on {task} registers it (e.g. `caiman sweep smoke`)"
         raise SpecError("--from", f"no registered model {name}@{alias} in {tracking_uri()}; {hint}") from None
     local = mlflow.artifacts.download_artifacts(
         artifact_uri=f"models:/{name}/{mv.version}", tracking_uri=tracking_uri()
