@@ -1,0 +1,142 @@
+"""`caiman tune`: a tiny Optuna study on the smoke experiment (heuristics on one task, 3 iterations)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from caiman.errors import SpecError
+
+FAST = {
+    "train.iterations": 2,
+    "train.eval_interval": 1,
+    "train.num_envs": 8,
+    "train.eval_episodes": 8,
+    "train.eval_num_envs": 8,
+    "train.checkpoint_interval": 2,
+}
+
+
+@pytest.fixture
+def isolated(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    monkeypatch.setenv("CAIMAN_EVAL_GIFS", "0")
+    return tmp_path
+
+
+def space(path, pruner="none", **extra):
+    data = {
+        "tasks": ["single_object"],
+        "methods": ["heuristics"],
+        "seeds": [0],
+        "pruner": pruner,
+        "params": {
+            "method.w5": {"type": "log_float", "low": 0.001, "high": 0.1},
+            "method.noise_beta": {"type": "float", "low": 0.0, "high": 1.0},
+        },
+        **extra,
+    }
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _trial_runs(study):
+    from caiman.track.store import client
+
+    c = client()
+    exp = c.get_experiment_by_name("tune-smoke")
+    return c.search_runs([exp.experiment_id], filter_string="tags.`caiman.kind` = 'trial'")
+
+
+def test_study_finishes_and_a_rerun_continues(isolated):
+    from caiman.tune import tune
+
+    sp = space(isolated / "space.yaml")
+    res = tune("smoke", sp, trials=3, cli_sets=FAST, echo=None)
+    assert (res.complete, res.pruned, res.failed) == (3, 0, 0)
+    assert res.study == "smoke-smoke-tune"
+    assert (isolated / ".caiman/tune/smoke-smoke-tune.journal").is_file()
+    overlay = yaml.safe_load(res.overlay.read_text())
+    assert set(overlay) == {"method.w5", "method.noise_beta"} and overlay == res.best_params
+    assert 0.0 <= res.best_value <= 1.0
+
+    res2 = tune("smoke", sp, trials=4, cli_sets=FAST, echo=None)
+    assert res2.complete == 4 and len(res2.trials) == 4
+    runs = _trial_runs(res2.study)
+    assert sorted(int(r.data.tags["caiman.trial"]) for r in runs) == [0, 1, 2, 3]
+    parents = {r.data.tags["mlflow.parentRunId"] for r in runs}
+    assert len(parents) == 1
+    assert all(r.data.tags["caiman.state"] == "COMPLETE" for r in runs)
+    assert all("tune/objective" in r.data.metrics and "method.w5" in r.data.params for r in runs)
+
+
+def test_pruned_trial_is_recorded(isolated):
+    from caiman.tune import tune
+
+    sp = space(isolated / "space.yaml", pruner="threshold", threshold=2.0)  # success <= 1 < 2: prune
+    res = tune("smoke", sp, trials=1, cli_sets=FAST, echo=None)
+    assert (res.complete, res.pruned, res.failed) == (0, 1, 0)
+    assert res.trials[0]["state"] == "PRUNED" and res.overlay is None
+    (run,) = _trial_runs(res.study)
+    assert run.data.tags["caiman.state"] == "PRUNED"
+
+
+def test_rdb_url_storage_and_rerun_counts_pruned(isolated):
+    from caiman.tune import tune
+
+    sp = space(isolated / "space.yaml", pruner="threshold", threshold=2.0)
+    url = f"sqlite:///{isolated / 'optuna.db'}"
+    res = tune("smoke", sp, trials=1, storage=url, study="s", cli_sets=FAST, echo=None)
+    assert res.pruned == 1 and res.storage == url
+    again = tune("smoke", sp, trials=1, storage=url, study="s", cli_sets=FAST, echo=None)
+    assert len(again.trials) == 1  # the pruned trial counts toward N: nothing new ran
+
+
+def test_two_workers_share_the_journal(isolated):
+    from caiman.tune import tune
+
+    sp = space(isolated / "space.yaml")
+    res = tune("smoke", sp, trials=3, workers=2, cli_sets={**FAST, "train.iterations": 1}, echo=None)
+    assert (res.complete, res.pruned, res.failed) == (3, 0, 0)
+    assert sorted(t["number"] for t in res.trials) == [0, 1, 2]
+    assert len(_trial_runs(res.study)) == 3
+
+
+@pytest.mark.parametrize(
+    ("params", "field"),
+    [
+        ({"method.w5": {"type": "gaussian", "low": 0, "high": 1}}, "params.method.w5.type"),
+        ({"method.w5": {"type": "float", "low": 1, "high": 0.5}}, "params.method.w5"),
+        ({"method.w5": {"type": "log_float", "low": 0, "high": 1}}, "params.method.w5"),
+        (
+            {"train.policy.activation": {"type": "categorical", "choices": []}},
+            "params.train.policy.activation",
+        ),
+        ({"policy.w5": {"type": "float", "low": 0, "high": 1}}, "params.policy.w5"),
+        ({"method.nope": {"type": "float", "low": 0, "high": 1}}, "params.method.nope"),
+    ],
+)
+def test_bad_space_file_names_the_field(isolated, params, field):
+    from caiman.tune import tune
+
+    sp = isolated / "bad.yaml"
+    sp.write_text(yaml.safe_dump({"params": params}))
+    with pytest.raises(SpecError) as exc:
+        tune("smoke", sp, trials=1, cli_sets=FAST, echo=None)
+    assert exc.value.source == str(sp)
+    assert field in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_bad_space_file_through_the_cli_is_one_line_exit_2(cli, tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    bad = tmp_path / "space.yaml"
+    bad.write_text("params:\n  method.sigma: {type: gaussian, low: 0.1, high: 1.0}\n")
+    res = cli("tune", "smoke", "--space", str(bad), "--trials", "2")
+    assert res.code == 2 and len(res.err.strip().splitlines()) == 1, res.err
+    assert "space.yaml" in res.err and "method.sigma" in res.err
+    assert not (tmp_path / ".caiman").exists() and not (tmp_path / "mlflow.db").exists()
+    res = cli("tune", "smoke", "--space", str(tmp_path / "missing.yaml"), "--trials", "2")
+    assert res.code == 2 and "--space" in res.err
