@@ -35,6 +35,7 @@ from caiman.catalog import Catalog
 from caiman.errors import SpecError, from_validation_error
 from caiman.orchestrate.expand import expand
 from caiman.overrides import SECTIONS, apply
+from caiman.report.stats import normalised_auc
 from caiman.spec import RunSpec
 
 TUNE_DIR = Path(".caiman") / "tune"
@@ -159,16 +160,14 @@ def check_space_fields(space: SpaceSpec, run: RunSpec, source: str) -> None:
 
 
 def auc(evals: list[tuple[int, float]]) -> float:
-    """Area under the eval-success curve (trapezoid over iterations) divided by the iteration span."""
+    """Area under the eval-success curve divided by the iteration span, as the report computes it
+    (a single eval counts as its own value, so pruning can start at iteration 0)."""
     if not evals:
         return float("nan")
-    if len(evals) == 1:
-        return float(evals[0][1])
-    area = 0.0
-    for (i0, s0), (i1, s1) in zip(evals, evals[1:], strict=False):
-        area += (i1 - i0) * (s0 + s1) / 2.0
-    span = evals[-1][0] - evals[0][0]
-    return area / span if span > 0 else float(evals[-1][1])
+    if len(evals) == 1 or evals[-1][0] == evals[0][0]:
+        return float(evals[-1][1])
+    iterations, success = zip(*evals, strict=True)
+    return normalised_auc(iterations, success)
 
 
 @dataclass
