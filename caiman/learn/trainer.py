@@ -372,7 +372,6 @@ class Trainer:
             "cai": self.cai.state_dict() if self.cai is not None else None,
             "noise": self.noise.state_dict() if self.noise is not None else None,
             "env": self.env.state_dict(),
-            "obs": self.obs.clone(),
             "torch_rng": torch.get_rng_state(),
             "pending": list(self.pending),
             "evals": list(self.evals),
@@ -390,7 +389,7 @@ class Trainer:
         if self.noise is not None:
             self.noise.load_state_dict(state["noise"])
         self.env.load_state_dict(state["env"])
-        self.obs = state["obs"]
+        self.obs = self.env.get_observations()  # the env state holds the current observations
         torch.set_rng_state(state["torch_rng"])
         self.iteration = state["iteration"]
         self.pending = list(state["pending"])

@@ -69,7 +69,7 @@ def execute(
         from caiman.track.registry import resolve_residual
 
         fresh_residual = resolve_residual(spec.residual_from, spec.residual_alias)
-    tracker = RunTracker.open(spec, exp_id, gifs=gifs)
+    tracker = RunTracker.open(spec, exp_id, gifs=gifs, existing=existing)
     workdir = workdir_root() / spec.hash
     workdir.mkdir(parents=True, exist_ok=True)
     if existing is not None:

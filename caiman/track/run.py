@@ -22,6 +22,7 @@ from caiman.track.store import client, ensure_experiment, retry_locked
 HASH_TAG = "caiman.hash"
 PROGRESS_KEY = "progress/iteration"
 MAX_PARAM_CHARS = 500
+_LOOK_UP = object()  # sentinel: RunTracker.open searches for the run itself
 MAX_BATCH_METRICS = 1000  # the REST API's limit per log_batch
 
 
@@ -79,10 +80,16 @@ class RunTracker:
         self.client = client()
 
     @classmethod
-    def open(cls, spec: RunSpec, experiment_id: str | None = None, gifs: bool = True) -> RunTracker:
-        """Find the run for `spec` (resume) or create it with params, tags and the resolved spec."""
+    def open(
+        cls, spec: RunSpec, experiment_id: str | None = None, gifs: bool = True, existing: Any = _LOOK_UP
+    ) -> RunTracker:
+        """Find the run for `spec` (resume) or create it with params, tags and the resolved spec.
+
+        A caller that has just looked the run up passes it as `existing` (or None), sparing a second search.
+        """
         exp_id = experiment_id or ensure_experiment(spec.experiment)
-        existing = find_run(exp_id, spec.hash)
+        if existing is _LOOK_UP:
+            existing = find_run(exp_id, spec.hash)
         c = client()
         if existing is not None:
             retry_locked(c.update_run)(existing.info.run_id, status="RUNNING")
