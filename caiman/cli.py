@@ -15,7 +15,7 @@ from rich.table import Table
 from caiman import __version__
 from caiman.catalog import Catalog
 from caiman.errors import SpecError
-from caiman.orchestrate.expand import expand
+from caiman.orchestrate.expand import expand, select
 from caiman.overrides import parse_set_args
 
 app = typer.Typer(
@@ -33,6 +33,11 @@ SetOpt = Annotated[
 ProfileOpt = Annotated[
     str | None, typer.Option("--profile", "-p", help="budget profile (default: the experiment's)")
 ]
+TaskOpt = Annotated[list[str] | None, typer.Option("--task", help="only these tasks (repeatable)")]
+MethodOpt = Annotated[
+    list[str] | None, typer.Option("--method", help="only these methods / variants (repeatable)")
+]
+SeedOpt = Annotated[list[int] | None, typer.Option("--seed", help="only these seeds (repeatable)")]
 
 
 class State:
@@ -85,9 +90,14 @@ def show(
     experiment: Annotated[str, typer.Argument(help="experiment name or path to an experiment YAML")],
     profile: ProfileOpt = None,
     set_: SetOpt = None,
+    task: TaskOpt = None,
+    method: MethodOpt = None,
+    seed: SeedOpt = None,
 ) -> None:
     """The expanded run table of an experiment: task, method, seed, iterations, num_envs, hash."""
-    runs = expand(State.catalog(), experiment, profile, parse_set_args(set_ or []))
+    runs = select(
+        expand(State.catalog(), experiment, profile, parse_set_args(set_ or [])), task, method, seed
+    )
     table = Table(title=f"{runs[0].experiment} (profile {runs[0].profile}): {len(runs)} runs")
     for col in ("#", "task", "method", "seed", "iterations", "num_envs", "hash"):
         table.add_column(col, justify="right" if col in ("#", "seed", "iterations", "num_envs") else "left")
@@ -177,6 +187,9 @@ def sweep(
     gifs: Annotated[
         bool, typer.Option("--gifs/--no-gifs", help="render an evaluation GIF at each eval")
     ] = True,
+    task: TaskOpt = None,
+    method: MethodOpt = None,
+    seed: SeedOpt = None,
 ) -> None:
     """Run every RunSpec of an experiment: finished ones are skipped, unfinished ones resumed."""
     from caiman.orchestrate.sweep import run_local
@@ -184,7 +197,9 @@ def sweep(
 
     if executor not in ("local", "ray"):
         raise SpecError("--executor", f"unknown executor {executor!r}; allowed: local, ray")
-    specs = expand(State.catalog(), experiment, profile, parse_set_args(set_ or []))
+    specs = select(
+        expand(State.catalog(), experiment, profile, parse_set_args(set_ or [])), task, method, seed
+    )
     check_reachable()
     if executor == "ray":
         from caiman.orchestrate.ray_executor import run_ray
@@ -209,12 +224,17 @@ def status(
     experiment: Annotated[str, typer.Argument(help="experiment name or path to an experiment YAML")],
     profile: ProfileOpt = None,
     set_: SetOpt = None,
+    task: TaskOpt = None,
+    method: MethodOpt = None,
+    seed: SeedOpt = None,
 ) -> None:
     """The run table from MLflow: hash, status, iteration reached, last eval success, duration; missing runs too."""
     from caiman.track.query import experiment_runs
     from caiman.track.store import check_reachable
 
-    specs = expand(State.catalog(), experiment, profile, parse_set_args(set_ or []))
+    specs = select(
+        expand(State.catalog(), experiment, profile, parse_set_args(set_ or [])), task, method, seed
+    )
     check_reachable()
     frame = experiment_runs(specs[0].experiment)
     by_hash = {row.hash: row for row in frame.itertuples()}

@@ -209,3 +209,34 @@ def resolve_single(
         layers=layers,
         iterations=iterations,
     )
+
+
+def select(
+    runs: list[RunSpec],
+    tasks: list[str] | None = None,
+    methods: list[str] | None = None,
+    seeds: list[int] | None = None,
+) -> list[RunSpec]:
+    """The runs whose task, method (variant) and seed are all among the given ones (None: any).
+
+    A name or seed the experiment does not have is a SpecError listing the ones it has.
+    """
+    for option, wanted, have in (
+        ("--task", tasks, sorted({r.task.name for r in runs})),
+        ("--method", methods, sorted({r.variant for r in runs})),
+        ("--seed", seeds, sorted({r.seed for r in runs})),
+    ):
+        unknown = [w for w in wanted or [] if w not in have]
+        if unknown:
+            raise SpecError(
+                option,
+                f"{', '.join(map(str, unknown))} not in experiment {runs[0].experiment!r}; "
+                f"it has: {', '.join(map(str, have))}",
+            )
+    return [
+        r
+        for r in runs
+        if (not tasks or r.task.name in tasks)
+        and (not methods or r.variant in methods)
+        and (seeds is None or not seeds or r.seed in seeds)
+    ]
