@@ -25,7 +25,7 @@ test: install
 	$(BIN)/pytest -q -m "not soak"
 
 soak: install
-	$(BIN)/pytest -q -m soak; rc=$$?; if [ $$rc -eq 5 ]; then echo "no soak tests yet"; exit 0; fi; exit $$rc
+	$(BIN)/pytest -q -m soak
 
 demo: install
 	$(BIN)/caiman sweep smoke --workers 2

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -201,18 +202,36 @@ def sweep(
         expand(State.catalog(), experiment, profile, parse_set_args(set_ or [])), task, method, seed
     )
     check_reachable()
-    if executor == "ray":
-        from caiman.orchestrate.ray_executor import run_ray
+    got: list[int] = []
 
-        result = run_ray(specs, address=address, workers=workers, retries=retries, gifs=gifs)
-    else:
-        from caiman.orchestrate.live import LiveTable
+    def on_term(signum, frame):
+        got.append(signum)
+        raise KeyboardInterrupt
 
-        with LiveTable(console, specs) as live:
-            result = run_local(specs, workers=workers, retries=retries, gifs=gifs, on_update=live.update)
-            live.update(result.states, force=True)
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        if executor == "ray":
+            from caiman.orchestrate.ray_executor import run_ray
+
+            result = run_ray(specs, address=address, workers=workers, retries=retries, gifs=gifs)
+        else:
+            from caiman.orchestrate.live import LiveTable
+
+            with LiveTable(console, specs) as live:
+                result = run_local(specs, workers=workers, retries=retries, gifs=gifs, on_update=live.update)
+                live.update(result.states, force=True)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     counts = ", ".join(f"{v} {k.lower()}" for k, v in sorted(result.counts().items()))
     typer.echo(f"sweep {specs[0].experiment} [{specs[0].profile}]: {len(specs)} runs: {counts}")
+    if result.interrupted:
+        name = "SIGTERM" if got else "SIGINT"
+        typer.echo(
+            f"sweep interrupted by {name}: unfinished runs resume from their last checkpoint when the "
+            "same command runs again",
+            err=True,
+        )
+        raise typer.Exit(143 if got else 130)
     for st in result.failed:
         typer.echo(f"  FAILED {st.spec.run_name} [{st.spec.hash}]: {st.error}", err=True)
     if result.failed:
@@ -526,8 +545,8 @@ def main() -> None:
     except SpecError as err:
         typer.echo(f"error: {err}", err=True)
         sys.exit(2)
-    except typer.Abort:
-        typer.echo("aborted", err=True)
+    except (typer.Abort, KeyboardInterrupt):
+        typer.echo("interrupted", err=True)
         sys.exit(130)
     except typer.TyperException as err:  # usage errors: unknown option, missing argument, bad value
         message = err.format_message() if hasattr(err, "format_message") else str(err)

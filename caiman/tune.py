@@ -7,6 +7,9 @@ The search-space file (YAML)::
     seeds: [0]                      # optional
     pruner: median                  # median | hyperband | threshold | none (default median)
     threshold: 0.0                  # only for pruner: threshold — prune while the value is below it
+    sampler_seed: 0                 # optional: seeds the TPE sampler (worker i: seed + i)
+    enqueue:                        # optional: points tried first (once per study), e.g. the defaults
+      - {method.sigma: 0.5}
     params:
       method.sigma: {type: log_float, low: 0.1, high: 2.0}
       method.alpha1: {type: float, low: 0.0, high: 1.0}
@@ -22,6 +25,8 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import os
+import socket
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -114,7 +119,23 @@ class SpaceSpec(BaseModel):
     seeds: list[int] | None = None
     pruner: Literal["median", "hyperband", "threshold", "none"] = "median"
     threshold: float = Field(default=0.0, description="pruner 'threshold': prune while the value is below it")
+    sampler_seed: int | None = Field(
+        default=None, description="seed of the TPE sampler (worker i uses seed + i); none: unseeded"
+    )
+    enqueue: list[dict[str, Any]] = Field(
+        default_factory=list, description="parameter sets tried first (e.g. the current defaults)"
+    )
     params: dict[str, ParamSpec] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _enqueued_known(self) -> SpaceSpec:
+        for i, point in enumerate(self.enqueue):
+            unknown = sorted(set(point) - set(self.params))
+            if unknown:
+                raise ValueError(
+                    f"enqueue[{i}] names {', '.join(unknown)}, not in params; allowed: {', '.join(self.params)}"
+                )
+        return self
 
 
 def load_space(path: Path | str) -> SpaceSpec:
@@ -154,6 +175,10 @@ def check_space_fields(space: SpaceSpec, run: RunSpec, source: str) -> None:
         model = getattr(run, section)
         for value in param.samples():
             apply(model, {rest: value}, source, f"params.{section}")
+    for i, point in enumerate(space.enqueue):
+        for key, value in point.items():
+            section, _, rest = key.partition(".")
+            apply(getattr(run, section), {rest: value}, source, f"enqueue[{i}].{section}")
 
 
 # --------------------------------------------------------------------------- objective
@@ -198,6 +223,7 @@ class _Job:
     storage: str  # an RDB URL or a journal file path
     trials: int
     n_trials: int  # this worker's share
+    worker: int  # index, offsets the sampler seed
     mlflow_experiment_id: str
     parent_run_id: str
 
@@ -238,6 +264,41 @@ def _select(runs: list[RunSpec], space: SpaceSpec) -> list[RunSpec]:
     ]
 
 
+def _sampler(space: SpaceSpec, worker: int):
+    import optuna
+
+    seed = None if space.sampler_seed is None else space.sampler_seed + worker
+    return optuna.samplers.TPESampler(seed=seed)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def fail_stale_trials(study) -> list[int]:
+    """Mark RUNNING trials whose worker (this host, recorded pid) is gone as FAIL; return their numbers.
+
+    A killed worker leaves its trial RUNNING forever; failing it lets the study count and refill it.
+    Trials of other hosts are left alone (their liveness cannot be checked from here).
+    """
+    from optuna.trial import TrialState
+
+    host = socket.gethostname()
+    stale = []
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        pid = t.user_attrs.get("pid")
+        if t.user_attrs.get("host") == host and isinstance(pid, int) and not _alive(pid):
+            study._storage.set_trial_state_values(t._trial_id, state=TrialState.FAIL)
+            stale.append(t.number)
+    return stale
+
+
 def _counts(study) -> tuple[int, int, int]:
     from optuna.trial import TrialState
 
@@ -256,6 +317,8 @@ def _objective(job: _Job) -> Callable[[Any], float]:
     from caiman.track.store import client, retry_locked
 
     def objective(trial: optuna.Trial) -> float:
+        trial.set_user_attr("host", socket.gethostname())
+        trial.set_user_attr("pid", os.getpid())
         params = {key: p.suggest(trial, key) for key, p in job.space.params.items()}
         c = client()
         mrun = retry_locked(c.create_run)(
@@ -332,7 +395,12 @@ def _work(job: _Job) -> None:
     from optuna.trial import TrialState
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.load_study(study_name=job.study, storage=_storage(job.storage), pruner=_pruner(job.space))
+    study = optuna.load_study(
+        study_name=job.study,
+        storage=_storage(job.storage),
+        pruner=_pruner(job.space),
+        sampler=_sampler(job.space, job.worker),
+    )
     if job.n_trials <= 0:
         return
     study.optimize(
@@ -422,6 +490,11 @@ def tune(
         pruner=_pruner(space),
         load_if_exists=True,
     )
+    stale = fail_stale_trials(st)
+    if stale and echo is not None:
+        echo(f"trials {', '.join(map(str, stale))} were left RUNNING by a dead worker: marked FAIL")
+    for point in space.enqueue:
+        st.enqueue_trial(point, skip_if_exists=True)
     complete, pruned, _ = _counts(st)
     remaining = max(0, trials - complete - pruned)
 
@@ -440,6 +513,7 @@ def tune(
             storage=storage_spec,
             trials=trials,
             n_trials=remaining // workers + (1 if i < remaining % workers else 0),
+            worker=i,
             mlflow_experiment_id=exp_id,
             parent_run_id=parent,
         )

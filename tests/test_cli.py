@@ -24,7 +24,7 @@ def test_list_shows_the_catalog(cli) -> None:
     res = cli("list")
     assert res.code == 0
     kinds = [line.split()[0] for line in res.out.splitlines()]
-    assert kinds.count("task") == 5 and kinds.count("method") == 6 and kinds.count("experiment") == 4
+    assert kinds.count("task") == 5 and kinds.count("method") == 6 and kinds.count("experiment") == 5
 
 
 def test_show_paper_fig4(cli) -> None:
@@ -114,7 +114,12 @@ BAD_CASES = [
         ["show", "exp-unknown-method.yaml"],
         ["groups[0].methods[0]", "unknown method 'magic'", "known: cai_kinematic"],
     ),
-    ("unknown experiment", {}, ["show", "no-such-experiment"], ["unknown experiment", "known: paper-cart"]),
+    (
+        "unknown experiment",
+        {},
+        ["show", "no-such-experiment"],
+        ["unknown experiment", "known: calibrate-cai, paper-cart"],
+    ),
     ("missing experiment file", {}, ["show", "does/not/exist.yaml"], ["does/not/exist.yaml", "no such file"]),
     (
         "bad --set value",

@@ -34,7 +34,9 @@ def test_catalog_counts(catalog: Catalog) -> None:
     assert catalog.names("methods") == sorted(
         ["caiman", "cai_kinematic", "cai_learned", "rnd_full", "rnd_object", "heuristics"]
     )
-    assert catalog.names("experiments") == sorted(["paper-fig4", "paper-cart", "paper-transfer", "smoke"])
+    assert catalog.names("experiments") == sorted(
+        ["calibrate-cai", "paper-fig4", "paper-cart", "paper-transfer", "smoke"]
+    )
 
 
 def test_table_ii_coefficients(catalog: Catalog) -> None:

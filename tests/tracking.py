@@ -161,55 +161,124 @@ def rest(base: str, path: str, body: dict | None = None) -> dict:
         return json.loads(resp.read() or b"{}")
 
 
-@contextlib.contextmanager
-def mlflow_server(folder: Path, timeout: float = 120.0) -> Iterator[str]:
-    """A real `mlflow server` on 127.0.0.1 with a sqlite backend in `folder` (artifacts proxied into
-    `folder/mlartifacts`); yields its URL and stops it at the end."""
-    shutil.copyfile(migrated_db(), folder / "server.db")
-    port = free_port()
-    log = open(folder / "server.log", "wb")  # noqa: SIM115 (closed below)
-    proc = subprocess.Popen(
-        [
-            str(BIN / "mlflow"),
-            "server",
-            "--backend-store-uri",
-            f"sqlite:///{folder / 'server.db'}",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--workers",
-            "1",
-        ],
-        cwd=folder,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-        env={**os.environ, "MLFLOW_TRACKING_URI": "", "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"},
-    )
-    base = f"http://127.0.0.1:{port}"
+class MlflowServer:
+    """A real `mlflow server` on 127.0.0.1 with a sqlite backend in `folder`; it can be stopped and
+    started again on the same port (a tracking server that goes away and comes back)."""
 
-    def healthy() -> bool:
-        if proc.poll() is not None:
-            raise AssertionError(f"mlflow server exited: {(folder / 'server.log').read_text()[-2000:]}")
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        shutil.copyfile(migrated_db(), folder / "server.db")
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.proc: subprocess.Popen | None = None
+        self._log = None
+
+    def start(self, timeout: float = 120.0) -> str:
+        self._log = open(self.folder / "server.log", "ab")  # noqa: SIM115 (closed in stop)
+        self.proc = subprocess.Popen(
+            [
+                str(BIN / "mlflow"),
+                "server",
+                "--backend-store-uri",
+                f"sqlite:///{self.folder / 'server.db'}",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--workers",
+                "1",
+            ],
+            cwd=self.folder,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            env={**os.environ, "MLFLOW_TRACKING_URI": "", "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"},
+        )
+        wait_until(self.healthy, timeout, "the mlflow server's /health", every=0.5)
+        return self.url
+
+    def healthy(self) -> bool:
+        if self.proc is None or self.proc.poll() is not None:
+            raise AssertionError(f"mlflow server exited: {(self.folder / 'server.log').read_text()[-2000:]}")
         try:
-            with urllib.request.urlopen(f"{base}/health", timeout=2) as resp:  # noqa: S310
+            with urllib.request.urlopen(f"{self.url}/health", timeout=2) as resp:  # noqa: S310
                 return resp.status == 200
         except OSError:
             return False
 
-    try:
-        wait_until(healthy, timeout, "the mlflow server's /health", every=0.5)
-        yield base
-    finally:
+    def stop(self, sig: int = signal.SIGTERM) -> None:
+        if self.proc is None:
+            return
         with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGTERM)
+            os.killpg(self.proc.pid, sig)
         try:
-            proc.wait(timeout=5)
+            self.proc.wait(timeout=5)
         except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        log.close()
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
+        self.proc = None
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+
+
+@contextlib.contextmanager
+def mlflow_server(folder: Path, timeout: float = 120.0) -> Iterator[str]:
+    """A real `mlflow server` on 127.0.0.1 with a sqlite backend in `folder` (artifacts proxied into
+    `folder/mlartifacts`); yields its URL and stops it at the end."""
+    server = MlflowServer(folder)
+    try:
+        yield server.start(timeout)
+    finally:
+        server.stop()
+
+
+TIMING_PREFIX = "perf/"  # wall-clock metrics: the only ones allowed to differ between identical runs
+
+
+def assert_sweep_complete(experiment: str, iterations: int, eval_interval: int) -> list:
+    """Every run of `experiment` in the store is FINISHED, one MLflow run per spec hash, and each
+    metric's steps have no gap and no duplicate. Returns the runs (rows of experiment_runs)."""
+    from caiman.track.query import experiment_runs
+    from caiman.track.store import client
+
+    runs = list(experiment_runs(experiment).itertuples())
+    assert runs, f"no runs of {experiment}"
+    hashes = [r.hash for r in runs]
+    assert len(hashes) == len(set(hashes)), f"duplicate MLflow runs for a hash: {sorted(hashes)}"
+    evals = [*range(0, iterations, eval_interval), iterations]
+    for run in runs:
+        assert run.status == "FINISHED" and run.iteration == iterations, run
+        assert steps(run.run_id, "progress/iteration") == list(range(iterations + 1)), run.run_id
+        assert steps(run.run_id, "eval/success_rate") == sorted(set(evals)), run.run_id
+        for key in client().get_run(run.run_id).data.metrics:
+            got = steps(run.run_id, key)
+            assert len(got) == len(set(got)), f"{run.run_id} {key}: duplicate steps"
+            if key.startswith(("reward/", "loss/", "env/", "policy/", "train/")):
+                assert got == list(range(1, iterations + 1)), f"{run.run_id} {key}: steps {got}"
+    return runs
+
+
+@contextlib.contextmanager
+def tmpfs(path: Path, size: str) -> Iterator[Path]:
+    """A small tmpfs mounted at `path` (a disk that can be filled or made read-only); skips the test
+    where mounting is not permitted."""
+    import pytest
+
+    path.mkdir(parents=True, exist_ok=True)
+    res = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True
+    )
+    if res.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({res.stderr.decode().strip()[:200]})")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+def remount(path: Path, options: str) -> None:
+    subprocess.run(["mount", "-o", f"remount,{options}", str(path)], check=True, capture_output=True)
 
 
 __all__ = ["REPO"]

@@ -24,6 +24,7 @@ from typing import Any, Protocol
 import torch
 from rsl_rl.algorithms import PPO
 
+from caiman import faults
 from caiman.learn.rewards import RewardComposer, StepContext
 from caiman.spec import RunSpec
 
@@ -118,11 +119,40 @@ def atomic_torch_save(obj: Any, path: Path) -> None:
     """Write to a temporary file in the same folder, fsync, then rename: a crash keeps the old file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        torch.save(obj, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            torch.save(obj, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # a full disk must not stay full of our half-written file
+        raise
+    for stale in path.parent.glob(f".{path.name}.tmp*"):  # left by a writer that was killed mid-write
+        with contextlib.suppress(OSError):
+            stale.unlink()
+    with contextlib.suppress(OSError):  # make the rename itself durable
+        fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _checkpoint_globals() -> list:
+    """What a checkpoint may contain beyond tensors and builtins: numpy arrays and tensordicts."""
+    import numpy as np
+    from tensordict import TensorDict
+    from tensordict._reductions import _make_td
+
+    dtypes = {type(np.dtype(c)) for c in "?bhilqBHILQefdgFDG"}
+    return [np._core.multiarray._reconstruct, np.ndarray, np.dtype, *dtypes, TensorDict, _make_td]
+
+
+def load_checkpoint(path: Path) -> dict:
+    """torch.load restricted to the types a checkpoint holds: a tampered file cannot run code."""
+    with torch.serialization.safe_globals(_checkpoint_globals()):
+        return torch.load(path, weights_only=True)
 
 
 class Trainer:
@@ -226,6 +256,7 @@ class Trainer:
             self._evaluate()
         self.alg.train_mode()
         while self.iteration < t.iterations:
+            faults.inject(self.run, self.iteration, self.env)
             metrics = self._iteration()
             self.iteration += 1
             self.pending.append((self.iteration, metrics))
@@ -399,7 +430,7 @@ class Trainer:
         atomic_torch_save(self.state_dict(), path)
 
     def load(self, path: Path) -> None:
-        self.load_state_dict(torch.load(path, weights_only=False))
+        self.load_state_dict(load_checkpoint(path))
 
     def export_policy(self, path: Path) -> Path:
         """The deterministic HL policy as TorchScript (observation normalisation included)."""

@@ -101,7 +101,7 @@ def _pinned_residual(spec: RunSpec, tracker) -> Path:
     """A resumed transfer run starts from the model version it recorded, not from whatever is newest now."""
     import mlflow
 
-    from caiman.track.registry import model_name, resolve_residual
+    from caiman.track.registry import check_in_store, model_name, resolve_residual
     from caiman.track.store import retry_locked
 
     pinned = retry_locked(tracker.client.get_run)(tracker.run_id).data.tags.get("caiman.residual_version")
@@ -109,8 +109,10 @@ def _pinned_residual(spec: RunSpec, tracker) -> Path:
         version, path = resolve_residual(spec.residual_from, spec.residual_alias)
         tracker.set_tags({"caiman.residual_version": version, "caiman.residual_alias": spec.residual_alias})
         return path
+    name = model_name(spec.residual_from)
+    check_in_store(tracker.client, retry_locked(tracker.client.get_model_version)(name, pinned))
     local = mlflow.artifacts.download_artifacts(
-        artifact_uri=f"models:/{model_name(spec.residual_from)}/{pinned}",
+        artifact_uri=f"models:/{name}/{pinned}",
         tracking_uri=tracker.client.tracking_uri,
     )
     return Path(local) / "model.pt"

@@ -7,6 +7,7 @@ after any interruption resumes every unfinished run into the same MLflow run.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 import queue as queue_mod
@@ -38,6 +39,7 @@ class RunState:
 @dataclass
 class SweepResult:
     states: list[RunState] = field(default_factory=list)
+    interrupted: bool = False  # the driver got SIGINT/SIGTERM; unfinished runs resume on the next sweep
 
     @property
     def failed(self) -> list[RunState]:
@@ -157,15 +159,31 @@ def run_local(
                     todo.append(st)
             if on_update:
                 on_update(states)
-    except KeyboardInterrupt:
-        for p in procs.values():
-            p.terminate()
-        for p in procs.values():
-            p.join(timeout=30)
-        for h in procs:
-            by_hash[h].status, by_hash[h].error = "FAILED", "interrupted"
-        raise
+    except KeyboardInterrupt:  # SIGINT, or SIGTERM turned into one by the CLI: stop the workers cleanly
+        _stop(procs, by_hash, q)
+        return SweepResult(states, interrupted=True)
     return SweepResult(states)
+
+
+def _stop(procs: dict[str, mp.Process], by_hash: dict[str, RunState], q, grace_s: float = 30.0) -> None:
+    """SIGTERM every worker (each records its run FAILED "interrupted" and exits), SIGKILL stragglers."""
+    for p in procs.values():
+        p.terminate()
+    deadline = time.time() + grace_s
+    for p in procs.values():
+        p.join(timeout=max(0.1, deadline - time.time()))
+    for p in procs.values():
+        if p.is_alive():
+            p.kill()
+            p.join()
+    with contextlib.suppress(Exception):
+        _drain(q, by_hash, timeout=0.5)
+    for h, p in procs.items():
+        st = by_hash[h]
+        if st.status == "RUNNING" or (st.status == "FAILED" and st.error == "interrupted"):
+            st.status, st.error = "FAILED", "interrupted"
+            if p.exitcode is not None and p.exitcode < 0:
+                mark_lost(st.spec, "interrupted")
 
 
 def _drain(q, by_hash: dict[str, RunState], timeout: float) -> None:

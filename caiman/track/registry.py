@@ -63,7 +63,28 @@ def resolve_residual(task: str, alias: str = "latest", producer_hint: str = "") 
             mv = max(versions, key=lambda v: int(v.version))
     except Exception:
         raise SpecError("--from", f"no registered model {name}@{alias} in {tracking_uri()}; {hint}") from None
+    check_in_store(c, mv)
     local = mlflow.artifacts.download_artifacts(
         artifact_uri=f"models:/{name}/{mv.version}", tracking_uri=tracking_uri()
     )
     return str(mv.version), Path(local) / "model.pt"
+
+
+def check_in_store(c, mv) -> None:
+    """Refuse a model version whose files are not a run's artifacts in this store (a version can be
+    registered with any source URI; loading one from elsewhere would load files nobody tracked)."""
+    where = f"model {mv.name} version {mv.version}"
+    if not mv.run_id:
+        raise SpecError("--from", f"{where} has no source run in {tracking_uri()}; refusing to load it")
+    try:
+        run = retry_locked(c.get_run)(mv.run_id)
+    except Exception:
+        raise SpecError(
+            "--from", f"{where}: its run {mv.run_id} is not in {tracking_uri()}; refusing to load it"
+        ) from None
+    root = run.info.artifact_uri.rstrip("/")
+    if not (mv.source or "").startswith(root + "/"):
+        raise SpecError(
+            "--from",
+            f"{where} points at {mv.source}, outside its run's artifacts ({root}); refusing to load it",
+        )

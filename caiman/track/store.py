@@ -102,6 +102,11 @@ def client():
 def check_reachable(timeout_s: float = 5.0) -> None:
     """Fail with one line if a remote tracking server does not answer."""
     uri = tracking_uri()
+    if uri.startswith("sqlite:///"):
+        folder = Path(uri[len("sqlite:///") :]).parent
+        if not folder.is_dir():
+            raise SpecError("MLFLOW_TRACKING_URI", f"the sqlite store's folder {folder} does not exist")
+        return
     if not uri.startswith(("http://", "https://")):
         return
     import urllib.request
