@@ -140,3 +140,53 @@ def test_bad_space_file_through_the_cli_is_one_line_exit_2(cli, tmp_path: Path, 
     assert not (tmp_path / ".caiman").exists() and not (tmp_path / "mlflow.db").exists()
     res = cli("tune", "smoke", "--space", str(tmp_path / "missing.yaml"), "--trials", "2")
     assert res.code == 2 and "--space" in res.err
+
+
+def test_enqueued_point_first_and_a_seeded_sampler_repeats(isolated):
+    from caiman.tune import tune
+
+    sp = space(
+        isolated / "space.yaml", sampler_seed=7, enqueue=[{"method.w5": 0.01, "method.noise_beta": 0.5}]
+    )
+    a = tune("smoke", sp, trials=2, study="a", cli_sets=FAST, echo=None)
+    b = tune("smoke", sp, trials=2, study="b", cli_sets=FAST, echo=None)
+    assert a.trials[0]["params"] == {"method.w5": 0.01, "method.noise_beta": 0.5}
+    assert [t["params"] for t in a.trials] == [t["params"] for t in b.trials]  # same seed, same points
+    again = tune("smoke", sp, trials=3, study="a", cli_sets=FAST, echo=None)  # not enqueued twice
+    assert sum(t["params"] == a.trials[0]["params"] for t in again.trials) == 1
+
+
+def test_enqueued_point_must_name_known_params(isolated):
+    from caiman.tune import tune
+
+    sp = space(isolated / "space.yaml", enqueue=[{"method.sigma": 0.5}])
+    with pytest.raises(SpecError, match=r"enqueue\[0\] names method.sigma, not in params"):
+        tune("smoke", sp, trials=1, cli_sets=FAST, echo=None)
+
+
+def test_a_trial_left_running_by_a_dead_worker_is_failed_and_refilled(isolated):
+    """A worker SIGKILLed mid-trial leaves it RUNNING; the next invocation marks it FAIL (this host,
+    dead pid), keeps a live worker's trial, and tops the study up with a new trial."""
+    import os
+    import socket
+    import subprocess
+    import sys
+
+    import optuna
+
+    from caiman.tune import _storage, fail_stale_trials, tune
+
+    sp = space(isolated / "space.yaml")
+    journal = str(isolated / "j.journal")
+    study = optuna.create_study(study_name="s", storage=_storage(journal), direction="maximize")
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    for pid in (dead.pid, os.getpid()):
+        trial = study.ask()
+        trial.set_user_attr("host", socket.gethostname())
+        trial.set_user_attr("pid", pid)
+    assert fail_stale_trials(study) == [0]
+    states = [t.state.name for t in study.get_trials()]
+    assert states == ["FAIL", "RUNNING"]
+    res = tune("smoke", sp, trials=1, study="s", storage=journal, cli_sets=FAST, echo=None)
+    assert (res.complete, res.failed) == (1, 1)
