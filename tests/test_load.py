@@ -12,20 +12,13 @@ from .tracking import assert_sweep_complete, caiman_cmd, use_store, write_experi
 
 pytestmark = pytest.mark.soak
 
+TASKS = ["single_object", "single_wall", "multi_wall", "cart"]  # the smoke profile has one seed
+METHODS = ["heuristics", "caiman", "rnd_object", "cai_learned"]
+
 
 def test_sixteen_runs_four_workers_lose_nothing(tmp_path: Path, monkeypatch) -> None:
     use_store(tmp_path, monkeypatch)
-    registry = write_experiment(
-        tmp_path / "catalog",
-        "load",
-        [
-            {
-                "tasks": ["single_object", "single_wall"],
-                "methods": ["heuristics", "caiman", "rnd_object", "cai_learned"],
-            }
-        ],
-        seeds=[0, 1],
-    )
+    registry = write_experiment(tmp_path / "catalog", "load", [{"tasks": TASKS, "methods": METHODS}])
     cmd = caiman_cmd(
         "--registry", str(registry), "sweep", "load", "--workers", "4", "--retries", "0", "--no-gifs",
         "--set", "train.iterations=6",
@@ -34,10 +27,4 @@ def test_sixteen_runs_four_workers_lose_nothing(tmp_path: Path, monkeypatch) -> 
     assert res.returncode == 0, res.stdout + res.stderr
     assert "16 runs: 16 finished" in res.stdout
     runs = assert_sweep_complete("load", iterations=6, eval_interval=3)
-    assert len(runs) == 16
-    assert {(r.task, r.method, r.seed) for r in runs} == {
-        (t, m, s)
-        for t in ("single_object", "single_wall")
-        for m in ("heuristics", "caiman", "rnd_object", "cai_learned")
-        for s in (0, 1)
-    }
+    assert {(r.task, r.method) for r in runs} == {(t, m) for t in TASKS for m in METHODS}
