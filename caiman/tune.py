@@ -7,7 +7,9 @@ The search-space file (YAML)::
     seeds: [0]                      # optional
     pruner: median                  # median | hyperband | threshold | none (default median)
     threshold: 0.0                  # only for pruner: threshold — prune while the value is below it
-    sampler_seed: 0                 # optional: seeds the TPE sampler (worker i: seed + i)
+    pruner_warmup_steps: 300        # optional: no pruning before this many iterations of a trial
+    pruner_startup_trials: 2        # optional: complete trials before the median pruner prunes
+    sampler_seed: 0                 # optional: seeds the TPE sampler (with the worker and trial count)
     enqueue:                        # optional: points tried first (once per study), e.g. the defaults
       - {method.sigma: 0.5}
     params:
@@ -119,6 +121,12 @@ class SpaceSpec(BaseModel):
     seeds: list[int] | None = None
     pruner: Literal["median", "hyperband", "threshold", "none"] = "median"
     threshold: float = Field(default=0.0, description="pruner 'threshold': prune while the value is below it")
+    pruner_startup_trials: int = Field(
+        default=2, ge=0, description="median pruner: complete trials before any pruning"
+    )
+    pruner_warmup_steps: int = Field(
+        default=0, ge=0, description="median/hyperband: steps (iterations) of a trial before it may be pruned"
+    )
     sampler_seed: int | None = Field(
         default=None, description="seed of the TPE sampler (worker i uses seed + i); none: unseeded"
     )
@@ -246,9 +254,13 @@ def _pruner(space: SpaceSpec):
     import optuna
 
     if space.pruner == "median":
-        return optuna.pruners.MedianPruner(n_startup_trials=2, n_warmup_steps=0)
+        return optuna.pruners.MedianPruner(
+            n_startup_trials=space.pruner_startup_trials, n_warmup_steps=space.pruner_warmup_steps
+        )
     if space.pruner == "hyperband":
-        return optuna.pruners.HyperbandPruner()
+        return optuna.pruners.HyperbandPruner(
+            min_resource=max(1, space.pruner_warmup_steps) if space.pruner_warmup_steps else "auto"
+        )
     if space.pruner == "threshold":
         return optuna.pruners.ThresholdPruner(lower=space.threshold)
     return optuna.pruners.NopPruner()
@@ -264,10 +276,13 @@ def _select(runs: list[RunSpec], space: SpaceSpec) -> list[RunSpec]:
     ]
 
 
-def _sampler(space: SpaceSpec, worker: int):
+def _sampler(space: SpaceSpec, worker: int, existing: int):
+    """TPE seeded by the space's seed, the worker's index and the trials the study held when the
+    worker started: parallel workers and later invocations then draw different points (one seed for
+    all would make every worker propose the same ones), and a serial study stays reproducible."""
     import optuna
 
-    seed = None if space.sampler_seed is None else space.sampler_seed + worker
+    seed = None if space.sampler_seed is None else space.sampler_seed + worker + 1000 * existing
     return optuna.samplers.TPESampler(seed=seed)
 
 
@@ -395,11 +410,13 @@ def _work(job: _Job) -> None:
     from optuna.trial import TrialState
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = _storage(job.storage)
+    existing = len(optuna.load_study(study_name=job.study, storage=storage).get_trials(deepcopy=False))
     study = optuna.load_study(
         study_name=job.study,
-        storage=_storage(job.storage),
+        storage=storage,
         pruner=_pruner(job.space),
-        sampler=_sampler(job.space, job.worker),
+        sampler=_sampler(job.space, job.worker, existing),
     )
     if job.n_trials <= 0:
         return

@@ -98,11 +98,15 @@ def test_rdb_url_storage_and_rerun_counts_pruned(isolated):
 def test_two_workers_share_the_journal(isolated):
     from caiman.tune import tune
 
-    sp = space(isolated / "space.yaml")
+    sp = space(isolated / "space.yaml", sampler_seed=0)
     res = tune("smoke", sp, trials=3, workers=2, cli_sets={**FAST, "train.iterations": 1}, echo=None)
     assert (res.complete, res.pruned, res.failed) == (3, 0, 0)
     assert sorted(t["number"] for t in res.trials) == [0, 1, 2]
     assert len(_trial_runs(res.study)) == 3
+    points = [tuple(sorted(t["params"].items())) for t in res.trials]
+    assert len(set(points)) == 3  # a seeded sampler still gives each worker its own points
+    more = tune("smoke", sp, trials=4, workers=1, cli_sets={**FAST, "train.iterations": 1}, echo=None)
+    assert len({tuple(sorted(t["params"].items())) for t in more.trials}) == 4  # so does a later invocation
 
 
 @pytest.mark.parametrize(
