@@ -359,6 +359,7 @@ def _objective(job: _Job) -> Callable[[Any], float]:
                 raise SpecError(job.space_source, "selects no run of the experiment")
             done: list[float] = []
             offset = 0
+            last_step = sum(r.train.iterations for r in runs)
             for run in runs:
                 with tempfile.TemporaryDirectory(prefix="caiman-tune-") as tmp:
                     holder: dict[str, Any] = {}
@@ -373,7 +374,9 @@ def _objective(job: _Job) -> Callable[[Any], float]:
                         step = _off + it
                         trial.report(value, step=step)
                         retry_locked(c.log_metric)(run_id, INTERMEDIATE_KEY, value, step=step)
-                        if trial.should_prune():
+                        if (
+                            step < last_step and trial.should_prune()
+                        ):  # a trial that got to its end is complete
                             raise optuna.TrialPruned(f"pruned at step {step} (value {value:.4f})")
 
                     trainer = Trainer(run, Path(tmp), sink=None, nthread=1, progress=progress)
