@@ -538,6 +538,78 @@ def render(
     typer.echo(f"wrote {out}")
 
 
+lowlevel_app = typer.Typer(no_args_is_help=True, help="The legged low level: a velocity-tracking policy.")
+app.add_typer(lowlevel_app, name="lowlevel")
+RobotOpt = Annotated[str, typer.Option("--robot", help="robot with a spec in registry/lowlevel/")]
+
+
+@lowlevel_app.command("train")
+def lowlevel_train(
+    robot: RobotOpt = "go2",
+    profile: Annotated[str | None, typer.Option("--profile", "-p", help="a profile of the spec file")] = None,
+    set_: SetOpt = None,
+    threads: Annotated[int, typer.Option("--threads", min=1, help="physics/torch threads")] = 1,
+) -> None:
+    """Train (or resume) the LL policy with rsl-rl PPO, tracked in MLflow, registered as lowlevel-ROBOT."""
+    from caiman.lowlevel.spec import load_lowlevel
+    from caiman.lowlevel.train import MlflowLowLevelSink, default_workdir, train_lowlevel
+    from caiman.track.store import check_reachable
+
+    spec = load_lowlevel(robot, profile, parse_set_args(set_ or []))
+    check_reachable()
+    sink = MlflowLowLevelSink.open(spec)
+    started = time.time()
+
+    def progress(it: int, metrics: dict[str, float]) -> None:
+        if it % 10 == 0 or it == spec.train.iterations:
+            shown = {k: v for k, v in metrics.items() if k.startswith(("tracking/", "episode/", "reward/total"))}
+            body = "  ".join(f"{k} {v:.3g}" for k, v in sorted(shown.items())[:6])
+            typer.echo(f"{it}/{spec.train.iterations}  {body}  [{_fmt_s(time.time() - started)}]")
+
+    try:
+        result = train_lowlevel(spec, default_workdir(spec), sink=sink, progress=progress, nthread=threads)
+    except KeyboardInterrupt:
+        sink.fail("interrupted")
+        raise
+    except Exception as exc:
+        sink.fail(f"{type(exc).__name__}: {exc}")
+        raise
+    line = f"FINISHED {spec.model_name} hash={spec.hash} run_id={sink.run_id} in {_fmt_s(result.wall_s)}"
+    if result.evaluation is not None:
+        ev = result.evaluation
+        line += "  rms " + " ".join(f"{k}={v:.3f}" for k, v in ev.rms.items()) + f"  falls {ev.fall_rate:.3f}"
+    typer.echo(line)
+
+
+@lowlevel_app.command("eval")
+def lowlevel_eval(
+    robot: RobotOpt = "go2",
+    alias: Annotated[str, typer.Option("--alias", help="registered version: latest or seed<k>")] = "latest",
+    policy: Annotated[Path | None, typer.Option("--policy", help="a TorchScript file instead")] = None,
+    episodes: Annotated[int, typer.Option("--episodes", min=1, help="20 s episodes")] = 256,
+    seconds: Annotated[float, typer.Option("--seconds", help="episode length (s)")] = 20.0,
+    seed: Annotated[int, typer.Option("--seed", help="command sampling seed")] = 0,
+    threads: Annotated[int, typer.Option("--threads", min=1)] = 1,
+) -> None:
+    """Tracking error RMS per command axis over random commands, and the fall rate, on flat ground."""
+    from caiman.lowlevel.evaluate import evaluate_lowlevel
+    from caiman.lowlevel.spec import load_lowlevel
+    from caiman.lowlevel.train import resolve_lowlevel
+
+    spec = load_lowlevel(robot)
+    if policy is None:
+        version, policy = resolve_lowlevel(robot, alias)
+        source = f"lowlevel-{robot} version {version}"
+    elif not policy.is_file():
+        raise SpecError("--policy", f"no such file: {policy}")
+    else:
+        source = str(policy)
+    ev = evaluate_lowlevel(policy, spec, episodes, seconds, seed=seed, nthread=threads)
+    typer.echo(f"{source}: {episodes} episodes of {seconds:g} s, fall rate {ev.fall_rate:.3f}")
+    for axis in ev.rms:
+        typer.echo(f"  {axis}: tracking RMS {ev.rms[axis]:.3f} (standing still: {ev.command_rms[axis]:.3f})")
+
+
 def main() -> None:
     """Entry point: one line and exit 2 for bad input, never a traceback for it."""
     try:

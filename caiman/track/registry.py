@@ -1,4 +1,5 @@
-"""The Model Registry: residual dynamics models as `residual-<task>`, for transfer to new tasks.
+"""The Model Registry: residual dynamics models as `residual-<task>` (for transfer to new tasks) and
+low-level policies as `lowlevel-<robot>`.
 
 Each finished CAIMAN run adds one version and the alias `seed<k>`. `latest` is MLflow's reserved
 alias for the newest version: `models:/residual-<task>@latest` resolves to it without being set.
@@ -17,13 +18,13 @@ def model_name(task: str) -> str:
     return f"residual-{task}"
 
 
-def register_residual(c, run_id: str, spec: RunSpec) -> str:
-    """A new version of `residual-<task>` from the run's `dynamics/` artifacts; returns the version."""
-    name = model_name(spec.task.name)
+def register_version(
+    c, run_id: str, name: str, folder: str, tags: dict[str, str], seed: int, description: str
+) -> str:
+    """A new version of model `name` from the run's `folder/` artifacts (one per run), alias
+    `seed<k>`; returns the version. Shared by residual dynamics models and low-level policies."""
     try:
-        retry_locked(c.create_registered_model)(
-            name, description=f"CAIMAN residual dynamics learnt on {spec.task.name}"
-        )
+        retry_locked(c.create_registered_model)(name, description=description)
     except Exception as exc:
         if "already exists" not in str(exc).lower():
             raise
@@ -34,57 +35,71 @@ def register_residual(c, run_id: str, spec: RunSpec) -> str:
     else:
         run = retry_locked(c.get_run)(run_id)
         version = retry_locked(c.create_model_version)(
-            name,
-            source=f"{run.info.artifact_uri}/dynamics",
-            run_id=run_id,
-            tags={"caiman.hash": spec.hash, "caiman.seed": str(spec.seed), "caiman.profile": spec.profile},
+            name, source=f"{run.info.artifact_uri}/{folder}", run_id=run_id, tags=tags
         )
-    retry_locked(c.set_registered_model_alias)(name, f"seed{spec.seed}", version.version)
+    retry_locked(c.set_registered_model_alias)(name, f"seed{seed}", version.version)
     return str(version.version)
 
 
-def resolve_residual(task: str, alias: str = "latest", producer_hint: str = "") -> tuple[str, Path]:
-    """(version, local path of model.pt) of `residual-<task>@alias`, downloaded from the configured store."""
+def resolve_version(name: str, alias: str, filename: str, hint: str, field: str) -> tuple[str, Path]:
+    """(version, local path of `filename`) of `name@alias` ('latest': the newest version), downloaded
+    from the configured store; a missing model or one from outside the store is a SpecError on `field`."""
     import mlflow
 
-    name = model_name(task)
-    hint = producer_hint or f"a finished CAIMAN run on {task} registers it (e.g. `caiman sweep smoke`)"
     uri = tracking_uri()
     if uri.startswith("sqlite:///") and not Path(uri[len("sqlite:///") :]).is_file():
         # no store yet: say so without creating one
-        raise SpecError("--from", f"no registered model {name}@{alias} ({uri} does not exist); {hint}")
+        raise SpecError(field, f"no registered model {name}@{alias} ({uri} does not exist); {hint}")
     c = client()
     try:
-        mv = retry_locked(c.get_model_version_by_alias)(name, alias) if alias != "latest" else None
         if alias == "latest":
             versions = retry_locked(c.search_model_versions)(f"name = '{name}'")
             if not versions:
                 raise LookupError
             mv = max(versions, key=lambda v: int(v.version))
+        else:
+            mv = retry_locked(c.get_model_version_by_alias)(name, alias)
     except Exception:
-        raise SpecError("--from", f"no registered model {name}@{alias} in {tracking_uri()}; {hint}") from None
-    check_in_store(c, mv)
-    local = mlflow.artifacts.download_artifacts(
-        artifact_uri=f"models:/{name}/{mv.version}", tracking_uri=tracking_uri()
+        raise SpecError(field, f"no registered model {name}@{alias} in {uri}; {hint}") from None
+    check_in_store(c, mv, field)
+    local = mlflow.artifacts.download_artifacts(artifact_uri=f"models:/{name}/{mv.version}", tracking_uri=uri)
+    return str(mv.version), Path(local) / filename
+
+
+def register_residual(c, run_id: str, spec: RunSpec) -> str:
+    """A new version of `residual-<task>` from the run's `dynamics/` artifacts; returns the version."""
+    return register_version(
+        c,
+        run_id,
+        model_name(spec.task.name),
+        "dynamics",
+        {"caiman.hash": spec.hash, "caiman.seed": str(spec.seed), "caiman.profile": spec.profile},
+        spec.seed,
+        f"CAIMAN residual dynamics learnt on {spec.task.name}",
     )
-    return str(mv.version), Path(local) / "model.pt"
 
 
-def check_in_store(c, mv) -> None:
+def resolve_residual(task: str, alias: str = "latest", producer_hint: str = "") -> tuple[str, Path]:
+    """(version, local path of model.pt) of `residual-<task>@alias`, downloaded from the configured store."""
+    hint = producer_hint or f"a finished CAIMAN run on {task} registers it (e.g. `caiman sweep smoke`)"
+    return resolve_version(model_name(task), alias, "model.pt", hint, "--from")
+
+
+def check_in_store(c, mv, field: str = "--from") -> None:
     """Refuse a model version whose files are not a run's artifacts in this store (a version can be
     registered with any source URI; loading one from elsewhere would load files nobody tracked)."""
     where = f"model {mv.name} version {mv.version}"
     if not mv.run_id:
-        raise SpecError("--from", f"{where} has no source run in {tracking_uri()}; refusing to load it")
+        raise SpecError(field, f"{where} has no source run in {tracking_uri()}; refusing to load it")
     try:
         run = retry_locked(c.get_run)(mv.run_id)
     except Exception:
         raise SpecError(
-            "--from", f"{where}: its run {mv.run_id} is not in {tracking_uri()}; refusing to load it"
+            field, f"{where}: its run {mv.run_id} is not in {tracking_uri()}; refusing to load it"
         ) from None
     root = run.info.artifact_uri.rstrip("/")
     if not (mv.source or "").startswith(root + "/"):
         raise SpecError(
-            "--from",
+            field,
             f"{where} points at {mv.source}, outside its run's artifacts ({root}); refusing to load it",
         )

@@ -1,0 +1,1 @@
+"""Low-level locomotion: the Go2 velocity-tracking task, its PPO training and evaluation."""

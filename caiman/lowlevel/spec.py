@@ -1,0 +1,353 @@
+"""LowLevelSpec: the Go2 velocity-tracking task and its PPO budget, validated from YAML.
+
+One YAML file per robot (`registry/lowlevel/<robot>.yaml`) holds the default spec and a `profiles:`
+block of named dotted overrides (e.g. `smoke` for a tiny budget). Models follow caiman.spec: unknown
+fields are errors, instances are frozen, units are in the field descriptions; a bad value is one
+SpecError line naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, ValidationError, field_validator, model_validator
+
+from caiman.errors import SpecError, from_validation_error
+from caiman.spec import NetworkSpec, PositiveFloat, PositiveInt, PPOSpec, Strict, spec_hash
+
+NonNegativeFloat = Annotated[float, Field(ge=0)]
+Range = Annotated[tuple[float, float], Field(description="[low, high], inclusive")]
+
+# Reward terms the env implements (caiman.lowlevel.env.REWARDS), named as in Isaac Lab / mjlab.
+REWARD_TERMS = (
+    "track_lin_vel_xy_exp",
+    "track_ang_vel_z_exp",
+    "lin_vel_z_l2",
+    "ang_vel_xy_l2",
+    "flat_orientation_l2",
+    "base_height_l2",
+    "joint_torques_l2",
+    "joint_acc_l2",
+    "action_rate_l2",
+    "joint_pos_limits",
+    "feet_air_time",
+    "stand_still",
+    "termination",
+)
+
+
+def _check_range(value: tuple[float, float]) -> tuple[float, float]:
+    lo, hi = value
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ValueError("bounds must be finite")
+    if lo > hi:
+        raise ValueError(f"lower bound {lo} exceeds upper bound {hi}")
+    return value
+
+
+def _check_optional_range(value: tuple[float, float] | None) -> tuple[float, float] | None:
+    return value if value is None else _check_range(value)
+
+
+def _check_positive_range(value: tuple[float, float] | None) -> tuple[float, float] | None:
+    if value is None:
+        return value
+    _check_range(value)
+    if value[0] <= 0:
+        raise ValueError("bounds must be > 0")
+    return value
+
+
+class TimingSpec(Strict):
+    """Control and physics rates, episode length."""
+
+    control_dt: PositiveFloat = Field(default=0.02, description="policy step (s); the paper's LL step")
+    physics_dt: PositiveFloat = Field(default=0.005, description="MuJoCo timestep (s); divides control_dt")
+    episode_s: PositiveFloat = Field(default=20.0, description="episode length (s)")
+
+    @model_validator(mode="after")
+    def _divides(self) -> TimingSpec:
+        for name, small, big in (
+            ("physics_dt", self.physics_dt, self.control_dt),
+            ("control_dt", self.control_dt, self.episode_s),
+        ):
+            ratio = big / small
+            if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+                raise ValueError(f"{name}={small} must divide {big} a whole number of times")
+        return self
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return round(self.control_dt / self.physics_dt)
+
+    @property
+    def episode_steps(self) -> int:
+        """Control steps per episode."""
+        return round(self.episode_s / self.control_dt)
+
+
+class ControlSpec(Strict):
+    """PD servos and the action: joint targets = nominal + action_scale * clip(action)."""
+
+    kp: PositiveFloat = Field(default=25.0, description="PD stiffness of every joint (Nm/rad)")
+    kd: NonNegativeFloat = Field(default=0.5, description="PD damping of every joint (Nms/rad)")
+    action_scale: PositiveFloat = Field(default=0.25, description="joint target offset per unit action (rad)")
+    action_clip: PositiveFloat = Field(default=100.0, description="actions are clipped to +-this (-)")
+    nominal: Literal["holding", "standing"] = Field(
+        default="holding",
+        description="zero action: 'holding' (standing angles plus the PD sag, it stands) or 'standing' "
+        "(the bare angles, under which the robot sits down)",
+    )
+
+
+class CommandSpec(Strict):
+    """Base-velocity commands (robot frame), drawn uniformly per env and redrawn every few seconds."""
+
+    vx: Range = Field(default=(-1.0, 1.0), description="forward speed range (m/s)")
+    vy: Range = Field(default=(-0.6, 0.6), description="lateral speed range (m/s)")
+    wz: Range = Field(default=(-1.2, 1.2), description="yaw rate range (rad/s)")
+    resample_s: Range = Field(default=(3.0, 8.0), description="time between redraws, uniform per env (s)")
+    standing_fraction: Annotated[float, Field(ge=0, le=1)] = Field(
+        default=0.1, description="share of draws that are exactly zero (-)"
+    )
+    zero_below: NonNegativeFloat = Field(
+        default=0.2, description="a draw with |(vx, vy)| below this has its (vx, vy) set to 0 (m/s)"
+    )
+
+    _ranges = field_validator("vx", "vy", "wz")(_check_range)
+    _resample = field_validator("resample_s")(_check_positive_range)
+
+
+class RewardSpec(Strict):
+    """Named reward terms and their weights; per-step reward = control_dt * sum(weight * term)."""
+
+    weights: dict[str, float] = Field(description="reward term -> weight (-); terms not listed are off")
+    tracking_sigma: PositiveFloat = Field(
+        default=0.25, description="tracking kernels exp(-err^2 / sigma) ((m/s)^2, (rad/s)^2)"
+    )
+    air_time_threshold: NonNegativeFloat = Field(
+        default=0.5, description="feet_air_time rewards (air time - this) at touch-down (s)"
+    )
+    base_height_target: PositiveFloat = Field(default=0.28, description="base_height_l2 target (m)")
+    soft_joint_limit: Annotated[float, Field(gt=0, le=1)] = Field(
+        default=0.9, description="joint_pos_limits penalises angles beyond this share of the range (-)"
+    )
+    only_positive: bool = Field(
+        default=True, description="clip the per-step total (before termination) at 0, as legged_gym"
+    )
+
+    @field_validator("weights")
+    @classmethod
+    def _known(cls, weights: dict[str, float]) -> dict[str, float]:
+        unknown = sorted(set(weights) - set(REWARD_TERMS))
+        if unknown:
+            raise ValueError(f"unknown reward term {unknown[0]!r}; known: {', '.join(REWARD_TERMS)}")
+        for name, w in weights.items():
+            if not math.isfinite(w):
+                raise ValueError(f"weight of {name!r} must be finite")
+        return weights
+
+
+class RandomizationSpec(Strict):
+    """Per-env domain randomisation, drawn at every reset, and random pushes; null turns a term off."""
+
+    friction: Range | None = Field(default=(0.5, 1.25), description="foot and ground friction (-)")
+    added_mass: Range | None = Field(default=(-1.0, 3.0), description="mass added to the base (kg)")
+    pd_scale: Range | None = Field(default=(0.9, 1.1), description="factor on kp and kd (-)")
+    push_interval_s: Range | None = Field(default=(15.0, 15.0), description="time between pushes (s)")
+    push_velocity: NonNegativeFloat = Field(
+        default=1.0, description="a push sets the base's world (vx, vy) uniform in +-this (m/s)"
+    )
+
+    _ranges = field_validator("friction", "added_mass")(_check_optional_range)
+    _positive = field_validator("pd_scale", "push_interval_s")(_check_positive_range)
+
+    @field_validator("friction")
+    @classmethod
+    def _friction(cls, value: tuple[float, float] | None) -> tuple[float, float] | None:
+        if value is not None and value[0] <= 0:
+            raise ValueError("bounds must be > 0")
+        return value
+
+
+class NoiseSpec(Strict):
+    """Uniform observation noise on the policy group, +-scale per entry (the critic sees clean values)."""
+
+    lin_vel: NonNegativeFloat = Field(default=0.1, description="base linear velocity (m/s)")
+    ang_vel: NonNegativeFloat = Field(default=0.2, description="base angular velocity (rad/s)")
+    gravity: NonNegativeFloat = Field(default=0.05, description="projected gravity (-)")
+    joint_pos: NonNegativeFloat = Field(default=0.01, description="joint angles (rad)")
+    joint_vel: NonNegativeFloat = Field(default=1.5, description="joint velocities (rad/s)")
+
+
+class TerminationSpec(Strict):
+    """What ends an episode early (a fall); timeouts end it at episode_s."""
+
+    trunk_contact: bool = Field(default=True, description="the trunk touches the ground")
+    max_tilt: PositiveFloat | None = Field(
+        default=1.2217, description="angle between the base's z axis and vertical above this (rad)"
+    )
+    min_base_height: PositiveFloat | None = Field(default=0.12, description="base height below this (m)")
+
+
+class LowLevelTrainSpec(Strict):
+    """The PPO budget."""
+
+    num_envs: PositiveInt = Field(default=1024, description="parallel training simulations (-)")
+    steps_per_iteration: PositiveInt = Field(
+        default=24, description="control steps per env per iteration (-)"
+    )
+    iterations: PositiveInt = Field(default=1500, description="PPO iterations (-)")
+    checkpoint_interval: PositiveInt = Field(default=50, description="iterations between checkpoints (-)")
+    eval_episodes: Annotated[int, Field(ge=0)] = Field(
+        default=128, description="episodes of the final evaluation (0: none) (-)"
+    )
+    random_episode_start: bool = Field(
+        default=True, description="start the envs at random episode phases (rsl-rl's init_at_random_ep_len)"
+    )
+    nthread: PositiveInt | None = Field(default=None, description="MuJoCo and torch threads; null: all CPUs")
+    ppo: PPOSpec = Field(default_factory=PPOSpec)
+    policy: NetworkSpec = Field(
+        default_factory=lambda: NetworkSpec(
+            actor_hidden_dims=[512, 256, 128], critic_hidden_dims=[512, 256, 128]
+        )
+    )
+
+
+class LowLevelSpec(Strict):
+    """A low-level locomotion task (velocity tracking on flat ground) and its training budget."""
+
+    robot: Literal["go2"] = Field(description="robot model (caiman.sim.go2)")
+    description: str = ""
+    profile: str = Field(default="default", description="the profile applied (set by the loader)")
+    seed: int = Field(default=0, description="seed of the env, the networks and PPO")
+    timing: TimingSpec = Field(default_factory=TimingSpec)
+    control: ControlSpec = Field(default_factory=ControlSpec)
+    commands: CommandSpec = Field(default_factory=CommandSpec)
+    rewards: RewardSpec
+    randomization: RandomizationSpec = Field(default_factory=RandomizationSpec)
+    noise: NoiseSpec = Field(default_factory=NoiseSpec)
+    termination: TerminationSpec = Field(default_factory=TerminationSpec)
+    train: LowLevelTrainSpec = Field(default_factory=LowLevelTrainSpec)
+
+    @property
+    def hash(self) -> str:
+        """Content hash (12 hex) of what changes the run; iterations, thread count and labels excluded,
+        so that a run can be extended (more iterations) and resumed from its checkpoint."""
+        data = self.model_dump(mode="json", exclude={"description", "profile"})
+        data["train"].pop("iterations")
+        data["train"].pop("nthread")
+        return spec_hash(data)
+
+    @property
+    def model_name(self) -> str:
+        """Name of the exported policy in the MLflow Model Registry."""
+        return f"lowlevel-{self.robot}"
+
+
+class LowLevelProfile(Strict):
+    """Named dotted overrides on top of the spec (e.g. `train.num_envs: 32`)."""
+
+    description: str = ""
+    set: dict[str, Any] = Field(default_factory=dict, description="dotted path -> value")
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def lowlevel_dir() -> Path:
+    """The built-in folder of low-level specs (registry/lowlevel in a checkout or the wheel's copy)."""
+    from caiman.catalog import builtin_roots
+
+    return builtin_roots()["tasks"].parent / "lowlevel"
+
+
+def lowlevel_path(robot: str) -> Path:
+    """The built-in spec file of a robot; unknown robots list the known ones."""
+    path = lowlevel_dir() / f"{robot}.yaml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in lowlevel_dir().glob("*.yaml"))) or "none"
+        raise SpecError(f"robot {robot!r}", f"no low-level spec; known: {known}")
+    return path
+
+
+def load_lowlevel(
+    robot: str, profile: str | None = None, overrides: dict[str, Any] | None = None
+) -> LowLevelSpec:
+    """The built-in spec of `robot` with a profile and dotted overrides applied."""
+    return load_lowlevel_spec(lowlevel_path(robot), profile, overrides)
+
+
+def load_lowlevel_spec(
+    path: str | Path, profile: str | None = None, overrides: dict[str, Any] | None = None
+) -> LowLevelSpec:
+    """Validate a low-level spec YAML file; `profile` picks one of its `profiles:`, `overrides` are
+    dotted paths (e.g. {"train.num_envs": 64}) applied last. Any error is one SpecError line."""
+    from caiman.catalog import load_yaml
+
+    path = Path(path)
+    source = str(path)
+    if not path.is_file():
+        raise SpecError(source, "no such file")
+    data = load_yaml(path)
+    raw_profiles = data.pop("profiles", None) or {}
+    if not isinstance(raw_profiles, dict):
+        raise SpecError(source, "must be a mapping of profile name -> {description, set}", "profiles")
+    profiles: dict[str, LowLevelProfile] = {}
+    for name, body in raw_profiles.items():
+        profiles[str(name)] = _validate(LowLevelProfile, body or {}, source, f"profiles.{name}")
+    where = source
+    if profile is not None and profile != "default":
+        if profile not in profiles:
+            known = ", ".join(["default", *sorted(profiles)])
+            raise SpecError(f"profile {profile!r}", f"unknown profile of {source}; known: {known}")
+        data = _apply_dotted(data, profiles[profile].set, source, f"profiles.{profile}.set")
+        data["profile"] = profile
+        where = f"{source} (profile {profile})"
+    if overrides:
+        data = _apply_dotted(data, overrides, "--set", "")
+        where = f"{where} (with --set)"
+    return _validate(LowLevelSpec, data, where, "")
+
+
+def profile_names(path: str | Path) -> list[str]:
+    """The profiles a spec file offers ('default' first)."""
+    from caiman.catalog import load_yaml
+
+    raw = load_yaml(Path(path)).get("profiles") or {}
+    return ["default", *sorted(map(str, raw))] if isinstance(raw, dict) else ["default"]
+
+
+def _validate(model, data: Any, source: str, prefix: str):
+    if not isinstance(data, dict):
+        raise SpecError(source, f"expected a mapping, got {type(data).__name__}", prefix or None)
+    try:
+        return model.model_validate(data)
+    except ValidationError as err:
+        err._caiman_model = model  # type: ignore[attr-defined]
+        raise from_validation_error(source, err, prefix) from None
+
+
+def _apply_dotted(data: dict, overrides: dict[str, Any], source: str, where: str) -> dict:
+    """A copy of the raw mapping with dotted paths set; missing intermediate mappings are created
+    (validation then rejects unknown fields with the allowed ones)."""
+    out = copy.deepcopy(data)
+    for key, value in overrides.items():
+        parts = str(key).split(".")
+        field = f"{where}.{key}" if where else str(key)
+        if not all(parts):
+            raise SpecError(source, "expected a dotted path such as train.num_envs", field)
+        node = out
+        for part in parts[:-1]:
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise SpecError(source, "cannot set a field inside a non-mapping value", field)
+            node = child
+        node[parts[-1]] = copy.deepcopy(value)
+    return out

@@ -1,0 +1,362 @@
+"""Go2 low level: spec validation, the batched env (shapes, standing, rewards, resets), a short PPO run
+that measurably improves tracking, checkpoint resume, TorchScript export, evaluation, MLflow registry."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from caiman.errors import SpecError
+from caiman.lowlevel import env as llenv
+from caiman.lowlevel.env import CRITIC_DIM, OBS_LAYOUT, POLICY_DIM, Go2VelocityEnv
+from caiman.lowlevel.evaluate import evaluate_lowlevel
+from caiman.lowlevel.spec import REWARD_TERMS, LowLevelSpec, load_lowlevel, load_lowlevel_spec, lowlevel_path
+from caiman.lowlevel.train import LowLevelTrainer, default_workdir, train_lowlevel
+from caiman.sim import go2
+
+from .tracking import use_store
+
+# A tiny budget that every test shares (no final evaluation: tests call evaluate_lowlevel themselves).
+TINY = {"train.num_envs": 8, "train.iterations": 2, "train.eval_episodes": 0, "train.nthread": 1}
+# The learning probe: forward commands only on nominal physics, so that 40 tiny iterations show a
+# clear trend. Measured (seeds 0, 1, 2; 32 envs x 24 steps x 40 iterations, ~6 s each): mean
+# tracking RMS of vx over the first / last 5 iterations 0.956 / 0.603, 0.973 / 0.777, 0.937 / 0.606
+# m/s; track_lin_vel_xy_exp per step 0.0022 / 0.0102, 0.0018 / 0.0057, 0.0022 / 0.0097.
+PROBE = {
+    "train.iterations": 40,
+    "train.eval_episodes": 0,
+    "train.nthread": 1,
+    "commands.vx": [0.5, 1.0],
+    "commands.vy": [0.0, 0.0],
+    "commands.wz": [0.0, 0.0],
+    "commands.standing_fraction": 0.0,
+    "randomization.friction": None,
+    "randomization.added_mass": None,
+    "randomization.pd_scale": None,
+    "randomization.push_interval_s": None,
+}
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def spec() -> LowLevelSpec:
+    return load_lowlevel("go2", "smoke", TINY)
+
+
+def tilt(qpos: np.ndarray) -> np.ndarray:
+    """Angle between the base's z axis and vertical (rad), (N,)."""
+    return np.arccos(np.clip(llenv.quat_to_matrix(qpos[:, 3:7])[:, 2, 2], -1, 1))
+
+
+# --------------------------------------------------------------------------- spec
+
+
+def test_shipped_spec_and_profile() -> None:
+    s = load_lowlevel("go2")
+    assert (s.robot, s.profile, s.model_name) == ("go2", "default", "lowlevel-go2")
+    assert (s.timing.control_dt, s.timing.physics_dt, s.timing.substeps, s.timing.episode_steps) == (
+        0.02,
+        0.005,
+        4,
+        1000,
+    )
+    assert (s.control.kp, s.control.kd, s.control.action_scale) == (go2.KP, go2.KD, 0.25)
+    assert s.train.steps_per_iteration == 24 and s.train.policy.actor_hidden_dims == [512, 256, 128]
+    assert set(s.rewards.weights) <= set(REWARD_TERMS) and s.rewards.weights["track_lin_vel_xy_exp"] > 0
+    smoke = load_lowlevel("go2", "smoke")
+    assert smoke.profile == "smoke" and smoke.train.num_envs == 32 and smoke.train.iterations == 30
+    # the identity leaves out iterations (a run can be extended) but not what changes the result
+    assert load_lowlevel("go2", None, {"train.iterations": 7}).hash == s.hash
+    assert load_lowlevel("go2", None, {"seed": 1}).hash != s.hash
+    assert tuple(llenv.REWARDS) == REWARD_TERMS
+    assert default_workdir(s).name == f"lowlevel-go2-{s.hash}"
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "field", "words"),
+    [
+        ("timing.control_dt", -0.02, "timing.control_dt", "greater than 0"),
+        ("timing.physics_dt", 0.003, "timing", "must divide"),
+        ("control.kpp", 3, "control.kpp", "unknown field; allowed: action_clip"),
+        ("commands.vx", [1.0, -1.0], "commands.vx", "exceeds upper bound"),
+        ("rewards.weights.track_feet", 1.0, "rewards.weights", "unknown reward term 'track_feet'"),
+        ("randomization.friction", [0.0, 1.0], "randomization.friction", "> 0"),
+        ("train.num_envs", "lots", "train.num_envs", "valid integer"),
+    ],
+)
+def test_a_bad_field_is_one_line_spec_error(tmp_path: Path, path: str, value, field: str, words: str) -> None:
+    data = yaml.safe_load(lowlevel_path("go2").read_text())
+    node = data
+    *parents, leaf = path.split(".")
+    for part in parents:
+        node = node[part]
+    node[leaf] = value
+    file = tmp_path / "go2.yaml"
+    file.write_text(yaml.safe_dump(data))
+    with pytest.raises(SpecError) as exc:
+        load_lowlevel_spec(file)
+    text = str(exc.value)
+    assert "\n" not in text and text.startswith(f"{file}: {field}: "), text
+    assert words in text, text
+
+
+def test_profile_and_override_errors(tmp_path: Path) -> None:
+    with pytest.raises(SpecError, match=r"profile 'fast'.*known: default, smoke"):
+        load_lowlevel("go2", "fast")
+    with pytest.raises(SpecError, match=r"robot 'spot'.*known: go2"):
+        load_lowlevel("spot")
+    with pytest.raises(SpecError, match=r"train.num_envs: Input should be greater than 0"):
+        load_lowlevel("go2", "smoke", {"train.num_envs": 0})
+    with pytest.raises(SpecError, match=r"train.numenvs: unknown field"):
+        load_lowlevel("go2", None, {"train.numenvs": 4})
+    bad = tmp_path / "p.yaml"
+    bad.write_text(lowlevel_path("go2").read_text().replace("train.num_envs: 32", "train.num_envs: -1"))
+    with pytest.raises(SpecError, match=r"p.yaml \(profile smoke\): train.num_envs"):
+        load_lowlevel_spec(bad, "smoke")
+
+
+# --------------------------------------------------------------------------- env
+
+
+def test_env_shapes_and_layout(spec: LowLevelSpec) -> None:
+    env = Go2VelocityEnv(spec, 6, seed=3, nthread=1, noise=False)
+    obs = env.get_observations()
+    assert obs["policy"].shape == (6, POLICY_DIM) == (6, 48)  # Table I: 3 + 3 + 3 + 3 + 12 + 12 + 12
+    assert obs["critic"].shape == (6, CRITIC_DIM)
+    assert sum(s.stop - s.start for s in OBS_LAYOUT.values()) == POLICY_DIM
+    p = obs["policy"].numpy()
+    assert p[:, OBS_LAYOUT["projected_gravity"]] == pytest.approx(np.tile([0, 0, -1], (6, 1)), abs=1e-6)
+    assert p[:, OBS_LAYOUT["joint_pos"]] == pytest.approx(0.0, abs=1e-6)  # standing angles
+    assert p[:, OBS_LAYOUT["command"]] == pytest.approx(env.command, abs=1e-6)
+    assert np.abs(p[:, OBS_LAYOUT["prev_action"]]).max() == 0
+    obs, rew, dones, extras = env.step(torch.full((6, 12), 0.3))
+    assert rew.shape == (6,) and rew.dtype == torch.float32 and dones.shape == (6,)
+    assert obs["policy"][:, OBS_LAYOUT["prev_action"]] == pytest.approx(torch.full((6, 12), 0.3))
+    assert extras["time_outs"].dtype == torch.bool and extras["tracking_error"].shape == (6, 3)
+    assert set(extras["reward_terms"]) == {k for k, w in spec.rewards.weights.items() if w != 0}
+    assert env.num_actions == 12 and env.step_dt == 0.02
+
+
+def test_base_frame_quantities_match_mujoco(spec: LowLevelSpec) -> None:
+    """Base-frame velocities and projected gravity against mj_objectVelocity / xmat of the same state."""
+    import mujoco
+
+    env = Go2VelocityEnv(spec, 3, seed=4, nthread=1, noise=False)
+    g = torch.Generator().manual_seed(1)
+    for _ in range(20):
+        obs, *_ = env.step(torch.randn(3, 12, generator=g))
+    env._qvel[:, 0:6] = np.random.default_rng(0).normal(size=(3, 6))  # spin and slide the base too
+    p = env._observations()["policy"].numpy().astype(np.float64)
+    vel = np.zeros(6)
+    for i in range(3):
+        m = env.batch.get_model(i)
+        d = env.batch.get_data(i)
+        mujoco.mj_forward(m, d)
+        # mjOBJ_XBODY is the body frame (xpos, xmat); mjOBJ_BODY would be the inertial frame
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, env._base, vel, 1)  # local: (ang, lin)
+        assert p[i, OBS_LAYOUT["base_ang_vel"]] == pytest.approx(vel[:3], abs=1e-5)
+        assert p[i, OBS_LAYOUT["base_lin_vel"]] == pytest.approx(vel[3:], abs=1e-5)
+        xmat = d.xmat[env._base].reshape(3, 3)
+        assert p[i, OBS_LAYOUT["projected_gravity"]] == pytest.approx(xmat.T @ [0, 0, -1], abs=1e-6)
+        assert p[i, OBS_LAYOUT["joint_pos"]] == pytest.approx(d.qpos[7:] - go2.standing_joints(), abs=1e-6)
+
+
+def test_zero_actions_stand(spec: LowLevelSpec) -> None:
+    env = Go2VelocityEnv(spec, 4, seed=0, nthread=1, randomize=False, pushes=False, noise=False)
+    heights = []
+    for _ in range(150):  # 3 s
+        _, _, dones, _ = env.step(torch.zeros(4, 12))
+        assert not dones.any()
+        heights.append(env._qpos[:, 2].copy())
+    heights = np.array(heights)
+    assert heights[-1] == pytest.approx(go2.standing_height(), abs=0.01)
+    assert np.abs(heights[50:] - heights[-1]).max() < 0.002
+    assert tilt(env._qpos).max() < 0.05
+    assert env._qpos[:, 7:] == pytest.approx(np.tile(go2.standing_joints(), (4, 1)), abs=0.03)
+
+
+def test_rewards_finite_and_named_under_random_actions(spec: LowLevelSpec) -> None:
+    data = spec.model_dump()
+    data["randomization"]["push_interval_s"] = (0.5, 0.5)
+    env = Go2VelocityEnv(type(spec).model_validate(data), 16, seed=1, nthread=1)
+    g = torch.Generator().manual_seed(0)
+    sums = {}
+    falls = 0
+    for _ in range(100):
+        obs, rew, dones, extras = env.step(torch.randn(16, 12, generator=g) * 2.0)
+        assert torch.isfinite(rew).all() and torch.isfinite(obs["policy"]).all()
+        for name, v in extras["reward_terms"].items():
+            assert torch.isfinite(v).all(), name
+            sums[name] = sums.get(name, 0.0) + float(v.sum())
+        falls += int(extras["fell"].sum())
+        assert not (extras["fell"] & extras["time_outs"]).any()
+    assert set(sums) <= set(REWARD_TERMS)
+    signs = {k: math.copysign(1, w) for k, w in spec.rewards.weights.items() if w}
+    for name, total in sums.items():  # penalties are <= 0, bonuses >= 0 (feet_air_time may be either)
+        if name != "feet_air_time":
+            assert total * signs[name] >= 0, name
+    assert sums["action_rate_l2"] < 0 and sums["track_lin_vel_xy_exp"] > 0
+    # the randomised parameters are in their ranges and in the batch's per-simulation model
+    r = spec.randomization
+    assert r.friction[0] <= env.friction.min() and env.friction.max() <= r.friction[1]
+    assert r.added_mass[0] <= env.added_mass.min() and env.added_mass.max() <= r.added_mass[1]
+    mass = env.batch.expanded("body_mass")[:, env._base]
+    assert mass == pytest.approx(env.model.body_mass[env._base] + env.added_mass)
+    kp = env.batch.expanded("actuator_gainprm")[:, :, 0]
+    assert kp == pytest.approx(spec.control.kp * env.pd_scale[:, None] * np.ones((16, 12)))
+
+
+def test_commands_timeouts_and_resets(spec: LowLevelSpec) -> None:
+    data = spec.model_dump()
+    data["timing"]["episode_s"] = 0.4
+    data["commands"]["resample_s"] = (0.1, 0.1)
+    short = type(spec).model_validate(data)
+    env = Go2VelocityEnv(short, 64, seed=2, nthread=1, pushes=False)
+    c = short.commands
+    seen = []
+    for step in range(1, 21):
+        _, _, dones, extras = env.step(torch.zeros(64, 12))
+        cmd = extras["command"].numpy()
+        seen.append(cmd)
+        assert (cmd[:, 0] >= c.vx[0] - 1e-6).all() and (cmd[:, 0] <= c.vx[1] + 1e-6).all()
+        assert (np.abs(cmd[:, 2]) <= c.wz[1] + 1e-6).all()
+        moving = np.hypot(cmd[:, 0], cmd[:, 1])
+        assert ((moving == 0) | (moving >= c.zero_below - 1e-6)).all()
+        if step == 20:
+            assert extras["time_outs"].all() and dones.all()
+            assert (extras["episode_length"] == 20).all()
+        else:
+            assert not dones.any()
+    seen = np.array(seen)  # (20 steps, 64 envs, 3)
+    assert (np.diff(seen, axis=0) != 0).any(axis=2).any(axis=0).mean() > 0.9  # redrawn every 0.1 s
+    standing = (seen == 0).all(axis=2).mean()
+    assert 0.03 < standing < 0.2  # standing_fraction 0.1
+    assert (seen[..., :2] == 0).all(axis=2).mean() > standing  # plus the small (vx, vy) set to zero
+
+
+# --------------------------------------------------------------------------- training
+
+
+def test_short_training_improves_tracking(tmp_path: Path) -> None:
+    spec = load_lowlevel("go2", "smoke", PROBE)
+    rows: list[dict[str, float]] = []
+    result = train_lowlevel(spec, tmp_path, progress=lambda i, m: rows.append(m), nthread=1)
+    assert result.iterations == 40 and len(rows) == 40
+    rms = np.array([m["tracking/rms_vx"] for m in rows])
+    track = np.array([m["reward/track_lin_vel_xy_exp"] for m in rows])
+    assert rms[-5:].mean() < rms[:5].mean() - 0.1, rms.round(3)
+    assert track[-5:].mean() > 2.0 * track[:5].mean(), track.round(4)
+    for m in rows:
+        assert all(math.isfinite(v) for v in m.values())
+        assert {
+            "reward/total",
+            "tracking/rms_vy",
+            "tracking/rms_wz",
+            "train/fall_per_step",
+            "policy/action_std",
+        } <= set(m)
+    assert any("episode/length_s" in m for m in rows)
+
+
+def test_checkpoint_resume_is_bit_identical(tmp_path: Path) -> None:
+    four = load_lowlevel("go2", "smoke", {**TINY, "train.iterations": 4, "train.checkpoint_interval": 2})
+    two = load_lowlevel("go2", "smoke", {**TINY, "train.iterations": 2, "train.checkpoint_interval": 2})
+    straight: list = []
+    a = LowLevelTrainer(four, tmp_path / "a", progress=lambda i, m: straight.append(m), nthread=1)
+    a.train()
+    resumed: list = []
+    LowLevelTrainer(two, tmp_path / "b", progress=lambda i, m: resumed.append(m), nthread=1).train()
+    b = LowLevelTrainer(four, tmp_path / "b", progress=lambda i, m: resumed.append(m), nthread=1)
+    b.train()
+    assert b.iteration == 4 and len(resumed) == 4
+    for x, y in zip(
+        a.alg.get_policy().state_dict().values(), b.alg.get_policy().state_dict().values(), strict=True
+    ):
+        assert torch.equal(x, y)
+    drop = ("perf/", "policy/learning_rate")
+    strip = [{k: v for k, v in m.items() if not k.startswith(drop)} for m in straight]
+    assert strip == [{k: v for k, v in m.items() if not k.startswith(drop)} for m in resumed]
+    with pytest.raises(ValueError, match="belongs to low-level run"):
+        LowLevelTrainer(load_lowlevel("go2", "smoke", {**TINY, "seed": 5}), tmp_path / "a", nthread=1).train()
+
+
+def test_torchscript_export_equals_the_actor(tmp_path: Path, spec: LowLevelSpec) -> None:
+    result = train_lowlevel(spec, tmp_path, nthread=1)
+    trainer = LowLevelTrainer(spec, tmp_path, nthread=1)
+    trainer.load(result.checkpoint)
+    scripted = torch.jit.load(str(result.policy))
+    env = Go2VelocityEnv(spec, 16, seed=9, nthread=1)
+    obs = env.get_observations()
+    for _ in range(3):
+        obs, *_ = env.step(torch.randn(16, 12))
+    with torch.inference_mode():
+        expected = trainer.alg.get_policy()(obs)
+        got = scripted(obs["policy"])
+    assert got.shape == (16, 12)
+    assert torch.allclose(got, expected, atol=1e-6)
+    assert (
+        trainer.alg.get_policy().obs_normalizer.count > 0
+    )  # normalisation statistics were learnt, and exported
+    assert not torch.allclose(scripted.obs_normalizer(obs["policy"]), obs["policy"])
+
+
+def test_evaluate_reports_rms_per_axis_and_fall_rate(spec: LowLevelSpec) -> None:
+    def still(obs: torch.Tensor) -> torch.Tensor:
+        return torch.zeros(obs.shape[0], 12)
+
+    ev = evaluate_lowlevel(still, spec, episodes=6, seconds=2.0, num_envs=4, nthread=1)
+    assert set(ev.rms) == set(ev.command_rms) == {"vx", "vy", "wz"}
+    assert 0.0 <= ev.fall_rate <= 1.0 and ev.episodes == 6 and ev.fall_rate == 0.0
+    for axis in ev.rms:  # standing still, the tracking error is the command itself (up to sway)
+        assert ev.rms[axis] == pytest.approx(ev.command_rms[axis], abs=0.05)
+    assert ev.command_rms["vx"] > 0.2
+
+    def flail(obs: torch.Tensor) -> torch.Tensor:
+        return 30.0 * torch.sin(7.0 * obs[:, 24:36])
+
+    bad = evaluate_lowlevel(flail, spec, episodes=4, seconds=4.0, nthread=1)
+    assert 0.0 <= bad.fall_rate <= 1.0
+    assert set(bad.metrics()) >= {"eval/rms_vx", "eval/fall_rate"}
+    with pytest.raises(ValueError, match="multiple of control_dt"):
+        evaluate_lowlevel(still, spec, episodes=1, seconds=0.013)
+
+
+# --------------------------------------------------------------------------- MLflow
+
+
+def test_mlflow_sink_and_model_registry(tmp_path: Path, monkeypatch, spec: LowLevelSpec) -> None:
+    use_store(tmp_path, monkeypatch)
+    from caiman.lowlevel.train import MlflowLowLevelSink, resolve_lowlevel
+    from caiman.track.store import client
+
+    sink = MlflowLowLevelSink.open(spec)
+    result = train_lowlevel(spec, tmp_path / "work", sink=sink, nthread=1)
+    c = client()
+    history = c.get_metric_history(sink.run_id, "tracking/rms_vx")
+    assert [m.step for m in history] == [1, 2]
+    assert c.get_run(sink.run_id).info.status == "FINISHED"
+    mv = c.get_model_version_by_alias("lowlevel-go2", f"seed{spec.seed}")
+    assert str(mv.version) == "1" and mv.run_id == sink.run_id
+    version, path = resolve_lowlevel("go2")
+    assert version == "1" and path.is_file()
+    x = torch.randn(5, 48)
+    assert torch.equal(torch.jit.load(str(path))(x), torch.jit.load(str(result.policy))(x))
+    # the same spec again finds its run, resumes (nothing to do) and registers no second version
+    again = MlflowLowLevelSink.open(spec)
+    assert again.run_id == sink.run_id
+    train_lowlevel(spec, tmp_path / "work", sink=again, nthread=1)
+    assert len(c.search_model_versions("name = 'lowlevel-go2'")) == 1
+    with pytest.raises(SpecError, match=r"lowlevel-go2@seed9"):
+        resolve_lowlevel("go2", "seed9")

@@ -1,0 +1,36 @@
+"""`caiman lowlevel train/eval` through the real entry point, on a temporary sqlite store."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .tracking import use_store
+
+
+def test_eval_without_a_registered_policy_names_the_training_command(
+    cli, tmp_path: Path, monkeypatch
+) -> None:
+    use_store(tmp_path, monkeypatch, copy=False)
+    res = cli("lowlevel", "eval", "--robot", "go2")
+    assert res.code == 2 and len(res.err.strip().splitlines()) == 1
+    assert "lowlevel-go2@latest" in res.err and "caiman lowlevel train --robot go2" in res.err
+    assert not (tmp_path / "mlflow.db").exists()
+    res = cli("lowlevel", "train", "--robot", "spot")
+    assert res.code == 2 and "no low-level spec; known: go2" in res.err
+
+
+def test_train_registers_the_policy_and_eval_reads_it(cli, tmp_path: Path, monkeypatch) -> None:
+    from mlflow.tracking import MlflowClient
+
+    uri = use_store(tmp_path, monkeypatch)
+    res = cli("lowlevel", "train", "--profile", "smoke", "--set", "train.iterations=3")
+    assert res.code == 0, res.err
+    assert "FINISHED lowlevel-go2" in res.out and "falls" in res.out
+    c = MlflowClient(tracking_uri=uri, registry_uri=uri)
+    (version,) = c.search_model_versions("name = 'lowlevel-go2'")
+    assert int(version.version) == 1
+    assert int(c.get_model_version_by_alias("lowlevel-go2", "seed0").version) == 1
+    res = cli("lowlevel", "eval", "--episodes", "4", "--seconds", "2")
+    assert res.code == 0, res.err
+    assert "lowlevel-go2 version 1: 4 episodes of 2 s" in res.out
+    assert all(f"{axis}: tracking RMS" in res.out for axis in ("vx", "vy", "wz"))
