@@ -562,7 +562,9 @@ def lowlevel_train(
 
     def progress(it: int, metrics: dict[str, float]) -> None:
         if it % 10 == 0 or it == spec.train.iterations:
-            shown = {k: v for k, v in metrics.items() if k.startswith(("tracking/", "episode/", "reward/total"))}
+            shown = {
+                k: v for k, v in metrics.items() if k.startswith(("tracking/", "episode/", "reward/total"))
+            }
             body = "  ".join(f"{k} {v:.3g}" for k, v in sorted(shown.items())[:6])
             typer.echo(f"{it}/{spec.train.iterations}  {body}  [{_fmt_s(time.time() - started)}]")
 

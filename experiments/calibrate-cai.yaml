@@ -18,3 +18,11 @@ profiles:
       train.eval_interval: 100
       train.eval_episodes: 200
       train.eval_num_envs: 200
+  calibration-check:
+    description: The calibration budget on two other seeds, to re-rank the study's best points.
+    seeds: [1, 2]
+    set:
+      train.num_envs: 128
+      train.eval_interval: 100
+      train.eval_episodes: 200
+      train.eval_num_envs: 200

@@ -67,10 +67,12 @@ def test_robot_is_go2_sized_and_box_friction_is_coulomb() -> None:
     assert fl[2] / fl[0] == pytest.approx(0.3826 * obj.size[0], rel=0.01)
 
 
-def test_go2_is_not_built_here() -> None:
+def test_go2_is_built_here_and_other_robots_are_not() -> None:
+    # the Go2 scene itself is tested in tests/test_sim_go2_env.py
     task = Catalog().task("single_object").model_copy(update={"robot": "go2"})
+    assert scene.build_model(task).body("robot").subtreemass[0] == pytest.approx(15.2, abs=0.05)
     with pytest.raises(NotImplementedError):
-        scene.build_mjcf(task)
+        scene.build_mjcf(task.model_copy(update={"robot": "spot"}))
 
 
 def test_cart_damper_limits_are_anisotropic() -> None:

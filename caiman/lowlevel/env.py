@@ -17,6 +17,9 @@ Observation groups (float32):
   with uniform noise (spec.noise) when the env adds noise.
 - "critic" (56): the same without noise, then privileged values: friction, added base mass, PD
   scale, base height, four foot contacts.
+The clean policy observation, the joint targets and the fall test are pure functions
+(policy_observation, joint_targets, falls) that the HL's Go2 low level (caiman.sim.go2_lowlevel)
+calls too, so a policy runs under the HL on exactly the inputs it was trained on.
 
 step() returns (obs, rewards, dones, extras). rewards = control_dt * sum(weight * term) over the
 spec's reward terms (REWARDS: named functions of a StepState). dones (long) marks envs whose episode
@@ -40,7 +43,7 @@ from mujoco import batch as mjbatch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from caiman.lowlevel.spec import REWARD_TERMS, LowLevelSpec, RewardSpec
+from caiman.lowlevel.spec import REWARD_TERMS, ControlSpec, LowLevelSpec, RewardSpec, TerminationSpec
 from caiman.sim import go2
 
 MAX_SPEED = 100.0  # m/s or rad/s: any qvel faster than this is an instability
@@ -63,17 +66,24 @@ PRIVILEGED = ("friction", "added_mass", "pd_scale", "base_height", *(f"contact_{
 CRITIC_DIM = POLICY_DIM + len(PRIVILEGED)
 
 
+def ground_contact_sensors(floor: str = FLOOR) -> list[str]:
+    """The <sensor> children the low level reads: each foot's and the trunk's contact with the floor
+    geom (FOOT_SENSORS, TRUNK_SENSOR); shared with the HL scene (caiman.sim.scene) for the Go2."""
+    sensors = [
+        f'<contact name="{s}" geom1="{g}" geom2="{floor}" data="found" num="1"/>'
+        for s, g in zip(FOOT_SENSORS, go2.FOOT_GEOMS, strict=True)
+    ]
+    sensors.append(
+        f'<contact name="{TRUNK_SENSOR}" geom1="{go2.TRUNK_GEOM}" geom2="{floor}" data="found" num="1"/>'
+    )
+    return sensors
+
+
 def lowlevel_mjcf(spec: LowLevelSpec) -> str:
     """The Go2's standalone MJCF at the spec's timestep and gains, plus foot and trunk contact sensors."""
     solver = go2.SolverSettings(timestep=spec.timing.physics_dt)
     xml = go2.go2_mjcf(solver, kp=spec.control.kp, kd=spec.control.kd)
-    sensors = [
-        f'<contact name="{s}" geom1="{g}" geom2="{FLOOR}" data="found" num="1"/>'
-        for s, g in zip(FOOT_SENSORS, go2.FOOT_GEOMS, strict=True)
-    ]
-    sensors.append(
-        f'<contact name="{TRUNK_SENSOR}" geom1="{go2.TRUNK_GEOM}" geom2="{FLOOR}" data="found" num="1"/>'
-    )
+    sensors = ground_contact_sensors()
     block = "  <sensor>\n    " + "\n    ".join(sensors) + "\n  </sensor>\n"
     head, sep, tail = xml.rpartition("</mujoco>")
     return head + block + sep + tail
@@ -222,6 +232,77 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     return m
 
 
+# --------------------------------------------------------------------------- policy interface
+# Pure functions of the Go2's state: the env below and the HL's Go2 low level
+# (caiman.sim.go2_lowlevel) both build the policy's observation, its joint targets and the fall test
+# with them, so a policy trained here sees the same inputs when it runs under the HL.
+
+
+def nominal_targets(control: ControlSpec, model: mujoco.MjModel) -> np.ndarray:
+    """(12,) PD targets of a zero action: go2.holding_ctrl of the standalone `model` ('holding') or the
+    bare standing angles ('standing')."""
+    holding = go2.holding_ctrl(model)
+    return holding if control.nominal == "holding" else go2.standing_joints()
+
+
+def zero_nonfinite(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(actions with every row that holds a NaN or inf set to 0, (N,) bool: the rows that were finite)."""
+    finite = np.isfinite(actions).all(axis=1)
+    if not finite.all():
+        actions = np.where(finite[:, None], actions, 0.0)  # such an env holds its nominal pose
+    return actions, finite
+
+
+def joint_targets(
+    actions: np.ndarray, nominal: np.ndarray, control: ControlSpec
+) -> tuple[np.ndarray, np.ndarray]:
+    """(clipped actions, PD targets nominal + action_scale * clipped), (N, 12) each; MuJoCo clamps the
+    targets to the actuators' ctrlrange."""
+    clip = control.action_clip
+    a = np.clip(actions, -clip, clip)
+    return a, nominal + control.action_scale * a
+
+
+def policy_observation(
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    command: np.ndarray,
+    action: np.ndarray,
+    stand_joints: np.ndarray,
+    rot: np.ndarray | None = None,
+) -> np.ndarray:
+    """The clean (N, 48) policy observation (OBS_LAYOUT, no noise) of Go2 states.
+
+    qpos (N, 19) and qvel (N, 18) are the robot's own (free joint, then the joints in go2.JOINT_NAMES
+    order), command (N, 3) the (vx, vy, wz) to track in the base frame, action (N, 12) the previous
+    clipped action; rot (N, 3, 3) the base's rotation if the caller has it (quat_to_matrix of qpos).
+    """
+    if rot is None:
+        rot = quat_to_matrix(qpos[:, 3:7])
+    clean = np.empty((len(qpos), POLICY_DIM))
+    clean[:, OBS_LAYOUT["base_lin_vel"]] = np.einsum("nji,nj->ni", rot, qvel[:, 0:3])
+    clean[:, OBS_LAYOUT["base_ang_vel"]] = qvel[:, 3:6]
+    clean[:, OBS_LAYOUT["projected_gravity"]] = -rot[:, 2, :]
+    clean[:, OBS_LAYOUT["command"]] = command
+    clean[:, OBS_LAYOUT["joint_pos"]] = qpos[:, 7:19] - stand_joints
+    clean[:, OBS_LAYOUT["joint_vel"]] = qvel[:, 6:18]
+    clean[:, OBS_LAYOUT["prev_action"]] = action
+    return clean
+
+
+def falls(t: TerminationSpec, rot: np.ndarray, height: np.ndarray, trunk: np.ndarray) -> np.ndarray:
+    """(N,) bool: the robots that fell by the spec's termination terms, from the base rotation (N, 3, 3),
+    the base height (N,) and whether the trunk touched the ground (N,) bool."""
+    fell = np.zeros(len(height), bool)
+    if t.trunk_contact:
+        fell |= trunk
+    if t.max_tilt is not None:
+        fell |= rot[:, 2, 2] < np.cos(t.max_tilt)
+    if t.min_base_height is not None:
+        fell |= height < t.min_base_height
+    return fell
+
+
 # --------------------------------------------------------------------------- env
 
 
@@ -276,8 +357,7 @@ class Go2VelocityEnv(VecEnv):
         self._friction_geoms = np.array([m.geom(g).id for g in (FLOOR, *go2.FOOT_GEOMS)])
 
         self.stand_joints = go2.standing_joints()
-        holding = go2.holding_ctrl(m)
-        self.nominal = holding if spec.control.nominal == "holding" else self.stand_joints.copy()
+        self.nominal = nominal_targets(spec.control, m)
         lo, hi = go2.joint_ranges().T
         mid, half = (lo + hi) / 2, (hi - lo) / 2 * spec.rewards.soft_joint_limit
         self._soft = (mid - half, mid + half)
@@ -331,13 +411,9 @@ class Go2VelocityEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """One control step: set the PD targets, run the physics, score, reset finished envs."""
         n, spec = self.num_envs, self.spec
-        a = actions.detach().to("cpu", torch.float64).numpy().reshape(n, 12)
-        finite = np.isfinite(a).all(axis=1)
-        if not finite.all():
-            a = np.where(finite[:, None], a, 0.0)  # an env with a NaN action holds its nominal pose
-        clip = spec.control.action_clip
-        a = np.clip(a, -clip, clip)
-        self._ctrl[:] = self.nominal + spec.control.action_scale * a  # MuJoCo clamps to ctrlrange
+        a, finite = zero_nonfinite(actions.detach().to("cpu", torch.float64).numpy().reshape(n, 12))
+        a, targets = joint_targets(a, self.nominal, spec.control)
+        self._ctrl[:] = targets  # MuJoCo clamps to ctrlrange
 
         t0 = self._time.copy()
         failed = np.zeros(n, bool)
@@ -368,14 +444,7 @@ class Go2VelocityEnv(VecEnv):
         self.air_time *= ~filt
         self.contact = contact
 
-        t = spec.termination
-        fell = np.zeros(n, bool)
-        if t.trunk_contact:
-            fell |= trunk
-        if t.max_tilt is not None:
-            fell |= rot[:, 2, 2] < np.cos(t.max_tilt)
-        if t.min_base_height is not None:
-            fell |= height < t.min_base_height
+        fell = falls(spec.termination, rot, height, trunk)
         fell &= ~unstable
 
         state = StepState(
@@ -476,15 +545,7 @@ class Go2VelocityEnv(VecEnv):
 
     def _observations(self) -> TensorDict:
         n = self.num_envs
-        rot = quat_to_matrix(self._qpos[:, 3:7])
-        clean = np.empty((n, POLICY_DIM))
-        clean[:, OBS_LAYOUT["base_lin_vel"]] = np.einsum("nji,nj->ni", rot, self._qvel[:, 0:3])
-        clean[:, OBS_LAYOUT["base_ang_vel"]] = self._qvel[:, 3:6]
-        clean[:, OBS_LAYOUT["projected_gravity"]] = -rot[:, 2, :]
-        clean[:, OBS_LAYOUT["command"]] = self.command
-        clean[:, OBS_LAYOUT["joint_pos"]] = self._qpos[:, 7:19] - self.stand_joints
-        clean[:, OBS_LAYOUT["joint_vel"]] = self._qvel[:, 6:18]
-        clean[:, OBS_LAYOUT["prev_action"]] = self.action
+        clean = policy_observation(self._qpos, self._qvel, self.command, self.action, self.stand_joints)
         policy = clean
         if self.noise:
             policy = clean + self.rng.uniform(-1.0, 1.0, clean.shape) * self._noise_scale

@@ -10,7 +10,9 @@ Observation groups (float32, (N, d), world frame):
 - "state": s_h, 12: robot pose 3, object pose 3, robot (vx, vy, wz) 3, object (vx, vy, wz) 3;
 - "object": object position (x, y);
 - "full": robot qpos and qvel, object pose and velocity, target, walls.
-Yaws are wrapped to [-pi, pi); the planar base's vz, wx and wy are 0.
+Yaws are wrapped to [-pi, pi); the planar base's vz, wx and wy are 0. With robot go2 (the
+Go2LowLevel: an LL policy at 50 Hz under the HL command) every group has the planar layout but
+"full", whose robot part is the Go2's qpos (19) and qvel (18); a Go2 that falls is reset as unstable.
 
 step() returns (obs, rewards, dones, extras): rewards is the sparse success indicator
 1[|p_o - p_t| < eps_s]; dones (long) marks envs whose episode ended at this step (timeout or
@@ -48,9 +50,16 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
 
 
 def make_lowlevel(task: TaskSpec, model: mujoco.MjModel) -> LowLevel:
-    """The low level a task asks for."""
+    """The low level a task asks for. The Go2's policy is CAIMAN_LOWLEVEL_POLICY (a TorchScript file),
+    else the newest `lowlevel-go2` in the MLflow registry; without one, a SpecError names
+    `caiman lowlevel train --robot go2`."""
     if task.robot == "planar":
         return PlanarLowLevel(task, model)
+    if task.robot == "go2":
+        from caiman.sim.go2_lowlevel import Go2LowLevel, load_lowlevel_policy
+
+        policy, spec, source = load_lowlevel_policy()
+        return Go2LowLevel(task, model, policy, spec, source)
     raise NotImplementedError(f"low level {task.robot!r} is not implemented yet")
 
 
@@ -77,6 +86,9 @@ class PushEnv(VecEnv):
             "nthread": self.batch.nthread,
             "lowlevel": self.lowlevel.name,
         }
+        source = getattr(self.lowlevel, "source", "")
+        if source:
+            self.cfg["lowlevel_policy"] = source
 
         m = self.model
         self._qpos = self.batch.bind("qpos")
@@ -136,6 +148,8 @@ class PushEnv(VecEnv):
         adv = self.lowlevel.advance(cmd)
         self.last_samples = adv.samples
         unstable = adv.failed | self._unstable(t0)
+        if adv.fell is not None:  # a fallen legged robot is reset like an unstable simulation
+            unstable |= adv.fell
         contact = (adv.samples[:, :, self._contact_col] > 0).any(axis=1) & ~adv.failed
 
         s, _, _ = self._state()
@@ -162,6 +176,8 @@ class PushEnv(VecEnv):
             "env/unstable_resets": float(unstable.sum()),
             "env/contact_rate": float(contact.mean()),
         }
+        if adv.fell is not None:
+            log["env/falls"] = float(adv.fell.sum())
         if not finite.all():
             log["env/nonfinite_actions"] = float((~finite).sum())
         if timeouts.any():
@@ -262,7 +278,7 @@ class PushEnv(VecEnv):
 
     def _unstable(self, t0: np.ndarray) -> np.ndarray:
         """Simulations that MuJoCo auto-reset (time did not advance by hl_dt) or that blew up (NaN too)."""
-        bad = np.abs(self._time - t0 - self.task.hl_dt) > 0.5 * self.task.physics_dt
+        bad = np.abs(self._time - t0 - self.task.hl_dt) > 0.5 * self.model.opt.timestep
         bad |= ~(np.abs(self._qvel) <= MAX_SPEED).all(axis=1)
         bad |= ~(np.abs(self._qpos) <= MAX_DISTANCE).all(axis=1)
         return bad
@@ -270,8 +286,9 @@ class PushEnv(VecEnv):
     # ------------------------------------------------------------------ checkpoints
 
     def state_dict(self) -> dict:
-        """Everything that determines the next steps: physics rows, per-env parameters, buffers, RNG."""
-        return {
+        """Everything that determines the next steps: physics rows, per-env parameters, buffers, RNG,
+        and the low level's own memory (the Go2's previous LL action) under "lowlevel" if it has any."""
+        state = {
             "physics": self.batch.state.copy(),
             "target": self.target.copy(),
             "prev_action": self.prev_action.copy(),
@@ -283,6 +300,10 @@ class PushEnv(VecEnv):
             "rng": self.rng.bit_generator.state,
             "obs": self._obs.clone() if self._obs is not None else None,
         }
+        lowlevel = self.lowlevel.state_dict()
+        if lowlevel:
+            state["lowlevel"] = lowlevel
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         """Restore a state_dict of an env built from the same task and num_envs."""
@@ -301,6 +322,8 @@ class PushEnv(VecEnv):
         self.unstable_resets = int(state["unstable_resets"])
         self.rng.bit_generator.state = state["rng"]
         self._obs = state["obs"]
+        if "lowlevel" in state:
+            self.lowlevel.load_state_dict(state["lowlevel"])
 
     @property
     def unwrapped(self) -> PushEnv:

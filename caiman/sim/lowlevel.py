@@ -4,8 +4,8 @@ The env owns the batch, the object and the episode logic; a low level owns the r
 freedom: it writes the robot's initial pose, reads its pose and velocity, and advances the physics
 by one HL step given (vx, vy, wz) commands in the robot frame. The planar low level is a MuJoCo
 actuator (velocity servos on a site of the base), so one HL step is one C call with no Python per
-physics step. A legged low level (Go2) plugs in behind the same interface and runs its policy at
-1 / ll_dt between batch calls.
+physics step. The legged low level (caiman.sim.go2_lowlevel.Go2LowLevel) plugs in behind the same
+interface and runs its policy at 1 / ll_dt between batch calls.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ class Advance:
 
     samples: np.ndarray  # (nsim, nsample, nsensordata) sensordata sampled during the step
     failed: np.ndarray  # (nsim,) bool: MuJoCo raised in these simulations (state kept from before)
+    fell: np.ndarray | None = None  # (nsim,) bool: the robot fell (a legged low level); None: cannot fall
 
 
 class LowLevel(ABC):
@@ -65,6 +66,13 @@ class LowLevel(ABC):
 
     def reset(self, ids: np.ndarray) -> None:  # noqa: B027 - optional hook
         """Clear the low level's own memory (action history, ...) of simulations ids."""
+
+    def state_dict(self) -> dict:
+        """The low level's own memory that the physics rows do not hold ({} if none), for checkpoints."""
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:  # noqa: B027 - optional hook
+        """Restore a state_dict of a low level of the same task and batch size."""
 
 
 class PlanarLowLevel(LowLevel):

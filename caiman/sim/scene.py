@@ -1,4 +1,4 @@
-"""TaskSpec -> MJCF: ground, planar robot, planar object (box or cart), walls and a target marker.
+"""TaskSpec -> MJCF: ground, robot (planar base or Go2), planar object (box or cart), walls, target.
 
 Everything moves in the plane. Robot and object each have slide-x, slide-y and hinge-yaw joints
 on a body whose x and y are 0, so qpos is the world pose (x, y, yaw). Neither touches the floor
@@ -12,6 +12,15 @@ Ground friction:
   a force range): at the rear axle (two fixed wheels) mu*N across the wheels and rho*N along them;
   at the front axle (two casters) rho*N in both directions; a small yaw term for the rear wheels
   turning in opposite directions. N is half the weight on each axle.
+
+robot: go2 swaps the planar base for caiman.sim.go2's model (free base body "robot", 12 PD position
+servos) in the same world. Its trunk is its only geom that touches the object and the walls (the
+feet touch only the ground), so the robot-object contact sensor on body "robot" sees the pushes.
+The scene runs at go2.PHYSICS_DT (0.005 s, the rate the LL policy is trained at) with go2.SOLVER's
+options; TaskSpec.physics_dt (0.01 s in the tasks) is the planar base's timestep and is not used.
+Sensors beyond the planar scene's two contacts: the net robot-object contact force (world frame; the
+planar base's servo-force sensors have no Go2 counterpart) and the foot and trunk floor contacts of
+the LL env (caiman.lowlevel.env.ground_contact_sensors), whose trunk contact is its fall test.
 """
 
 from __future__ import annotations
@@ -64,7 +73,8 @@ COMMAND_ACTUATORS = ("cmd_vx", "cmd_vy", "cmd_wz")
 CART_DAMPERS = ("cart_rear_lat", "cart_rear_roll", "cart_front_x", "cart_front_y", "cart_yaw")
 SENSOR_ROBOT_OBJECT = "robot_object_contact"
 SENSOR_OBJECT_WALL = "object_wall_contact"
-SENSOR_PUSH_FORCE = ("robot_force_x", "robot_force_y", "robot_torque_z")
+SENSOR_PUSH_FORCE = ("robot_force_x", "robot_force_y", "robot_torque_z")  # planar: the base's servo forces
+SENSOR_ROBOT_OBJECT_FORCE = "robot_object_force"  # Go2: net robot-object contact force (world frame)
 
 
 def footprint_lever_arm(length: float, width: float, n: int = 200) -> float:
@@ -255,25 +265,62 @@ def initial_target(task: TaskSpec) -> tuple[float, float]:
     return (float(np.mean(task.target.x)), float(np.mean(task.target.y)))
 
 
-def build_mjcf(task: TaskSpec) -> str:
-    """The MJCF of a task's scene (planar robot only; the Go2 scene comes with its low level)."""
-    if task.robot != "planar":
-        raise NotImplementedError(f"robot {task.robot!r}: only the planar low level exists so far")
-    obj = task.object
-    tx, ty = initial_target(task)
+def _planar_robot(task: TaskSpec) -> tuple[str, str, str, str]:
+    """The planar base's <option>, body, actuators (velocity servos) and extra sensors (servo forces)."""
     lim = task.command_limits
-    object_xml = _box_object(obj) if obj.kind == "box" else _cart_object(obj)
-    cart_xml = _cart_actuators(obj) if obj.kind == "cart" else ""
     r = ROBOT
-    lo, hi = scene_bounds(task)
-    centre, extent = 0.5 * (lo + hi), 0.5 * float(np.hypot(*(hi - lo))) + 0.5
+    option = f'<option timestep="{task.physics_dt:.6g}" integrator="implicitfast" gravity="0 0 {-GRAVITY}"/>'
+    actuators = f"""<velocity name="cmd_vx" site="robot_base" gear="1 0 0 0 0 0" kv="{r.kv_xy:.6g}"
+              ctrlrange="{_v(-lim.vx, lim.vx)}" forcerange="{_v(-r.force_limit, r.force_limit)}"/>
+    <velocity name="cmd_vy" site="robot_base" gear="0 1 0 0 0 0" kv="{r.kv_xy:.6g}"
+              ctrlrange="{_v(-lim.vy, lim.vy)}" forcerange="{_v(-r.force_limit, r.force_limit)}"/>
+    <velocity name="cmd_wz" site="robot_base" gear="0 0 0 0 0 1" kv="{r.kv_yaw:.6g}"
+              ctrlrange="{_v(-lim.wz, lim.wz)}" forcerange="{_v(-r.torque_limit, r.torque_limit)}"/>"""
     sensors = "\n    ".join(
         f'<actuatorfrc name="{n}" actuator="{a}"/>'
         for n, a in zip(SENSOR_PUSH_FORCE, COMMAND_ACTUATORS, strict=True)
     )
+    return option, _robot_body(), actuators, sensors
+
+
+def _go2_robot() -> tuple[str, str, str, str]:
+    """The Go2's <option> (caiman.sim.go2.SOLVER: 200 Hz, the rate its low level is trained at, not
+    TaskSpec.physics_dt), its body (free base "robot" standing at the origin, 12 PD joints), actuators
+    and extra sensors: the net robot-object contact force, each foot's and the trunk's floor contact
+    (the LL's fall test reads the trunk's)."""
+    from caiman.lowlevel.env import FLOOR, ground_contact_sensors  # lazy: it imports caiman.sim.go2
+    from caiman.sim import go2
+
+    sensors = [
+        f'<contact name="{SENSOR_ROBOT_OBJECT_FORCE}" body1="robot" body2="object" data="force" '
+        f'reduce="netforce" num="1"/>',
+        *ground_contact_sensors(FLOOR),
+    ]
+    return go2.SOLVER.option_xml(), go2.go2_body(), go2.go2_actuators(), "\n    ".join(sensors)
+
+
+def build_mjcf(task: TaskSpec) -> str:
+    """The MJCF of a task's scene with its robot: the planar base or the Go2 (task.robot).
+
+    The world (ground, object, walls, target) and the contact sensors robot-object and object-wall
+    are the same for both; the Go2 pushes with its trunk (its legs touch only the ground), and its
+    scene runs at the Go2's physics timestep (go2.PHYSICS_DT) whatever TaskSpec.physics_dt says.
+    """
+    obj = task.object
+    tx, ty = initial_target(task)
+    object_xml = _box_object(obj) if obj.kind == "box" else _cart_object(obj)
+    cart_xml = _cart_actuators(obj) if obj.kind == "cart" else ""
+    if task.robot == "planar":
+        option, robot_xml, robot_actuators, sensors = _planar_robot(task)
+    elif task.robot == "go2":
+        option, robot_xml, robot_actuators, sensors = _go2_robot()
+    else:
+        raise NotImplementedError(f"robot {task.robot!r} has no scene")
+    lo, hi = scene_bounds(task)
+    centre, extent = 0.5 * (lo + hi), 0.5 * float(np.hypot(*(hi - lo))) + 0.5
     return f"""<mujoco model={quoteattr("caiman_" + task.name)}>
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{task.physics_dt:.6g}" integrator="implicitfast" gravity="0 0 {-GRAVITY}"/>
+  {option}
   <statistic center="{_v(centre[0], centre[1], 0.25)}" extent="{extent:.6g}"/>
   <visual>
     <map shadowclip="2"/>
@@ -304,19 +351,14 @@ def build_mjcf(task: TaskSpec) -> str:
           contype="{GROUND_BITS}" conaffinity="{GROUND_BITS}"/>
     {_walls(task)}
     {_target_area(task)}
-    {_robot_body()}
+    {robot_xml}
     {object_xml}
     <body name="target" mocap="true" pos="{_v(tx, ty, 0.12)}">
       <geom name="target_marker" type="sphere" size="0.12" material="target" contype="0" conaffinity="0"/>
     </body>
   </worldbody>
   <actuator>
-    <velocity name="cmd_vx" site="robot_base" gear="1 0 0 0 0 0" kv="{r.kv_xy:.6g}"
-              ctrlrange="{_v(-lim.vx, lim.vx)}" forcerange="{_v(-r.force_limit, r.force_limit)}"/>
-    <velocity name="cmd_vy" site="robot_base" gear="0 1 0 0 0 0" kv="{r.kv_xy:.6g}"
-              ctrlrange="{_v(-lim.vy, lim.vy)}" forcerange="{_v(-r.force_limit, r.force_limit)}"/>
-    <velocity name="cmd_wz" site="robot_base" gear="0 0 0 0 0 1" kv="{r.kv_yaw:.6g}"
-              ctrlrange="{_v(-lim.wz, lim.wz)}" forcerange="{_v(-r.torque_limit, r.torque_limit)}"/>
+    {robot_actuators}
     {cart_xml}
   </actuator>
   <sensor>

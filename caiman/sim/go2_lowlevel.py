@@ -1,0 +1,287 @@
+"""The Go2 low level: a trained velocity-tracking policy (caiman.lowlevel) walks the Go2 in the HL scene.
+
+One HL step (task.hl_dt, 0.2 s) is task.ll_per_hl LL steps (task.ll_dt, 0.02 s, the LL's control_dt).
+Each LL step builds the LL policy observation of every simulation with caiman.lowlevel.env's own
+functions (policy_observation: base-frame velocities, projected gravity, the HL command as the
+velocity command, joint angles and velocities, the previous action; clean, as the LL's evaluation
+sees it), runs one batched TorchScript inference (CPU, inference mode), turns the actions into PD
+targets (joint_targets: nominal + action_scale * clipped action) and runs the LL step's physics
+substeps (4 at 200 Hz) in one `Batch.rollout` call that records sensordata after every substep. The
+Advance carries all ll_per_hl * substeps samples, so the env's robot-object contact flag sees every
+physics step, as with the planar low level.
+
+A Go2 that falls (the LL spec's termination: trunk on the ground, tilt or base height, tested after
+every LL step as the LL env does) is reported in Advance.fell; the env treats it as unstable and
+resets it.
+
+The policy comes from `load_lowlevel_policy`: the TorchScript file named by CAIMAN_LOWLEVEL_POLICY,
+else the newest version of `lowlevel-go2` in the MLflow registry. The LowLevelSpec it was trained
+with (gains, action scale, nominal pose, timing, termination) is its run's spec.json (beside the
+file, as `caiman lowlevel train` leaves it, or the registered run's artifact), else the built-in
+registry/lowlevel/go2.yaml.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import batch as mjbatch
+from pydantic import ValidationError
+
+from caiman.errors import SpecError, from_validation_error
+from caiman.lowlevel import env as llenv
+from caiman.lowlevel.spec import LowLevelSpec, load_lowlevel
+from caiman.sim import go2
+from caiman.sim.lowlevel import Advance, LowLevel
+from caiman.spec import TaskSpec
+
+POLICY_ENV = "CAIMAN_LOWLEVEL_POLICY"
+ROOT_JOINT = "robot_root"
+TRAIN_HINT = "`caiman lowlevel train --robot go2` trains and registers one"
+
+
+class Go2LowLevel(LowLevel):
+    """The Go2 under a TorchScript LL policy ((N, 48) observations -> (N, 12) actions)."""
+
+    name = "go2"
+
+    def __init__(
+        self,
+        task: TaskSpec,
+        model: mujoco.MjModel,
+        policy: torch.jit.ScriptModule,
+        spec: LowLevelSpec | None = None,
+        source: str = "",
+    ):
+        super().__init__(task, model)
+        self.policy = policy
+        self.spec = spec if spec is not None else load_lowlevel("go2")
+        self.source = source
+        t, c = self.spec.timing, self.spec.control
+        dt = float(model.opt.timestep)
+        if abs(task.ll_dt - t.control_dt) > 1e-9:
+            raise SpecError(
+                f"task {task.name}",
+                f"the Go2 low level steps every {t.control_dt} s (its control_dt), got {task.ll_dt}",
+                "ll_dt",
+            )
+        if abs(dt - t.physics_dt) > 1e-12:
+            raise ValueError(f"the scene's timestep {dt} is not the low level's physics_dt {t.physics_dt}")
+        self.nsub = t.substeps
+        self.nll = task.ll_per_hl
+
+        jid = model.joint(ROOT_JOINT).id
+        q0, v0 = int(model.jnt_qposadr[jid]), int(model.jnt_dofadr[jid])
+        qadr = [int(model.jnt_qposadr[model.joint(j).id]) for j in go2.JOINT_NAMES]
+        vadr = [int(model.jnt_dofadr[model.joint(j).id]) for j in go2.JOINT_NAMES]
+        uadr = [model.actuator(a).id for a in go2.ACTUATOR_NAMES]
+        if qadr != list(range(q0 + 7, q0 + 19)) or vadr != list(range(v0 + 6, v0 + 18)):
+            raise ValueError("the Go2's free joint and leg joints must be contiguous in qpos and qvel")
+        if uadr != list(range(uadr[0], uadr[0] + 12)):
+            raise ValueError("the Go2's actuators must be contiguous")
+        self._q = slice(q0, q0 + 19)
+        self._dq = slice(v0, v0 + 18)
+        self._u = slice(uadr[0], uadr[0] + 12)
+        kp = model.actuator_gainprm[self._u, 0]
+        kd = -model.actuator_biasprm[self._u, 2]
+        if not (np.allclose(kp, c.kp) and np.allclose(kd, c.kd)):
+            raise ValueError(
+                f"the scene's Go2 servos (kp {kp[0]:g}, kd {kd[0]:g}) are not the low level's "
+                f"(kp {c.kp:g}, kd {c.kd:g})"
+            )
+        self._trunk_col = int(model.sensor_adr[model.sensor(llenv.TRUNK_SENSOR).id])
+        self.stand_joints = go2.standing_joints()
+        standalone = llenv.lowlevel_model(self.spec)
+        self.nominal = llenv.nominal_targets(c, standalone)
+        # the LL env's reset pose, as its keyframe holds it (MJCF precision): base height and joints
+        self._stand = standalone.key_qpos[standalone.key("stand").id].copy()
+        self.action = np.zeros((0, 12))
+
+    def attach(self, batch: mjbatch.Batch) -> None:
+        super().attach(batch)
+        n, ns = batch.nsim, self.model.nsensordata
+        self._qpos = batch.bind("qpos")
+        self._qvel = batch.bind("qvel")
+        self._ctrl = batch.bind("ctrl")
+        self._sub = {"sensordata": np.empty((n, self.nsub, ns), np.float64)}
+        self._samples = np.empty((n, self.nll * self.nsub, ns), np.float64)
+        self.action = np.zeros((n, 12))  # the previous clipped action, an LL observation
+        self._lin = np.zeros((n, 3))
+        self._ang = np.zeros((n, 3))
+
+    # ------------------------------------------------------------------ state
+
+    def _rot(self) -> np.ndarray:
+        return llenv.quat_to_matrix(self._qpos[:, self._q.start + 3 : self._q.start + 7])
+
+    def set_pose(self, ids: np.ndarray, pose: np.ndarray) -> None:
+        """Standing at rest at (x, y, yaw) as the LL env resets (its "stand" keyframe: the standing angles,
+        feet on the ground), PD targets at nominal, no previous action."""
+        pose = np.asarray(pose, np.float64)
+        q = np.zeros((len(ids), 19))
+        q[:, 0:2] = pose[:, 0:2]
+        q[:, 2] = self._stand[2]
+        q[:, 3] = np.cos(pose[:, 2] / 2)
+        q[:, 6] = np.sin(pose[:, 2] / 2)
+        q[:, 7:] = self._stand[7:]
+        self._qpos[ids, self._q] = q
+        self._qvel[ids, self._dq] = 0.0
+        self._ctrl[ids, self._u] = self.nominal
+        self.action[ids] = 0.0
+
+    def reset(self, ids: np.ndarray) -> None:
+        """Legs to the standing angles at rest, PD targets to nominal, previous action to zero."""
+        q0, v0 = self._q.start, self._dq.start
+        self._qpos[ids, q0 + 7 : q0 + 19] = self._stand[7:]
+        self._qvel[ids, v0 + 6 : v0 + 18] = 0.0
+        self._ctrl[ids, self._u] = self.nominal
+        self.action[ids] = 0.0
+
+    def pose(self) -> np.ndarray:
+        q = self._qpos[:, self._q]
+        w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+        # yaw of the base's heading; w^2 + x^2 - y^2 - z^2 rather than 1 - 2(y^2 + z^2): |q| may drift
+        yaw = np.arctan2(2 * (w * z + x * y), w * w + x * x - y * y - z * z)
+        return np.stack([q[:, 0], q[:, 1], yaw], axis=1)
+
+    def velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        # the free joint's linear velocity is in the world frame, its angular velocity in the base frame
+        self._lin[:] = self._qvel[:, self._dq.start : self._dq.start + 3]
+        self._ang[:] = np.einsum(
+            "nij,nj->ni", self._rot(), self._qvel[:, self._dq.start + 3 : self._dq.start + 6]
+        )
+        return self._lin, self._ang
+
+    def joint_state(self) -> np.ndarray:
+        """qpos (19: base position, quaternion wxyz, 12 joint angles) and qvel (18), (nsim, 37)."""
+        return np.concatenate([self._qpos[:, self._q], self._qvel[:, self._dq]], axis=1)
+
+    def state_dict(self) -> dict:
+        return {"action": self.action.copy()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.action[:] = state["action"]
+
+    # ------------------------------------------------------------------ one HL step
+
+    def act(self, commands: np.ndarray, rot: np.ndarray | None = None) -> np.ndarray:
+        """The policy's actions (nsim, 12) for the current states under commands (nsim, 3), rows with a
+        NaN or inf zeroed (joint_targets clips them)."""
+        obs = llenv.policy_observation(
+            self._qpos[:, self._q], self._qvel[:, self._dq], commands, self.action, self.stand_joints, rot
+        )
+        with torch.inference_mode():
+            out = self.policy(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)))
+        a, _ = llenv.zero_nonfinite(out.to(torch.float64).numpy().reshape(len(obs), 12))
+        return a
+
+    def advance(self, commands: np.ndarray) -> Advance:
+        assert self.batch is not None, "attach() first"
+        n, nsub = self.batch.nsim, self.nsub
+        failed = np.zeros(n, bool)
+        fell = np.zeros(n, bool)
+        rot = self._rot()
+        for k in range(self.nll):
+            a, targets = llenv.joint_targets(self.act(commands, rot), self.nominal, self.spec.control)
+            self._ctrl[:, self._u] = targets
+            try:
+                out = self.batch.rollout(nsub, record=("sensordata",), out=self._sub)
+            except mjbatch.SimulationError as err:
+                failed[err.ids] = True
+                out = self._sub
+            sub = out["sensordata"]
+            self._samples[:, k * nsub : (k + 1) * nsub] = sub
+            self.action[:] = a
+            rot = self._rot()
+            trunk = (sub[:, :, self._trunk_col] > 0).any(axis=1)
+            fell |= llenv.falls(self.spec.termination, rot, self._qpos[:, self._q.start + 2], trunk)
+        return Advance(samples=self._samples, failed=failed, fell=fell & ~failed)
+
+
+# --------------------------------------------------------------------------- the policy
+
+
+def load_lowlevel_policy() -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
+    """(policy, the LowLevelSpec it was trained with, where it came from); see the module docstring.
+
+    A missing or unloadable policy is one SpecError line that names the command that trains one.
+    """
+    path = os.environ.get(POLICY_ENV)
+    if path:
+        file = Path(path)
+        if not file.is_file():
+            raise SpecError(
+                POLICY_ENV, f"{path}: no such file (a TorchScript low-level policy); {TRAIN_HINT}"
+            )
+        return _load(file, str(file)), _spec_beside(file), str(file)
+    from caiman.lowlevel.train import resolve_lowlevel
+
+    try:
+        version, file = resolve_lowlevel("go2", "latest")
+    except SpecError as err:
+        raise SpecError(
+            "robot go2", f"no low-level policy: {POLICY_ENV} is not set and {err.message}"
+        ) from None
+    source = f"lowlevel-go2 version {version}"
+    return _load(file, source), _registered_spec(version, file), source
+
+
+def _load(file: Path, source: str) -> torch.jit.ScriptModule:
+    try:
+        policy = torch.jit.load(str(file), map_location="cpu")
+        with torch.inference_mode():
+            out = policy(torch.zeros(2, llenv.POLICY_DIM))
+    except Exception as err:
+        msg = f"{file}: not a TorchScript low-level policy ({type(err).__name__}); {TRAIN_HINT}"
+        raise SpecError(source, msg) from None
+    if tuple(out.shape) != (2, 12):
+        raise SpecError(
+            source,
+            f"{file}: maps (N, {llenv.POLICY_DIM}) observations to {tuple(out.shape[1:])}, not (N, 12)",
+        )
+    return policy
+
+
+def _read_spec(file: Path) -> LowLevelSpec:
+    try:
+        return LowLevelSpec.model_validate(json.loads(file.read_text()))
+    except ValidationError as err:
+        raise from_validation_error(str(file), err) from None
+    except ValueError as err:
+        raise SpecError(str(file), f"not a low-level spec ({err})") from None
+
+
+def _spec_beside(policy: Path) -> LowLevelSpec:
+    """The spec.json that `caiman lowlevel train` writes beside policy.pt, else the built-in spec."""
+    file = policy.with_name("spec.json")
+    return _read_spec(file) if file.is_file() else load_lowlevel("go2")
+
+
+def _registered_spec(version: str, policy: Path) -> LowLevelSpec:
+    """The spec.json of the registered version's run, else the built-in spec (with a warning)."""
+    import mlflow
+
+    from caiman.track.store import client, retry_locked, tracking_uri
+
+    try:
+        mv = retry_locked(client().get_model_version)("lowlevel-go2", version)
+        local = mlflow.artifacts.download_artifacts(
+            run_id=mv.run_id,
+            artifact_path="spec.json",
+            dst_path=str(policy.parent),
+            tracking_uri=tracking_uri(),
+        )
+    except Exception as err:  # noqa: BLE001 - any store failure: fall back, but say so
+        warnings.warn(
+            f"lowlevel-go2 version {version}: no spec.json in its run ({type(err).__name__}); "
+            "assuming the built-in registry/lowlevel/go2.yaml",
+            stacklevel=3,
+        )
+        return load_lowlevel("go2")
+    return _read_spec(Path(local))
