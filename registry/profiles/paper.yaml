@@ -1,7 +1,16 @@
 # The paper's budget: 10 HL steps per iteration, evaluation every 100 iterations over 800 episodes.
-# Iteration counts per task come from each experiment (Fig. 4: 1500 / 1500 / 2000).
+# Iteration counts per task come from each experiment (Fig. 4: 1500 / 1500 / 2000; cart 1500;
+# transfer 1500).
+#
+# Budget choice for a 2-core machine (issue 9). The paper trains thousands of envs on a GPU; here
+# num_envs is the one free knob that sets the wall time. 128 envs x 10 steps = 1280 samples per
+# iteration: CAIMAN learned single_object at it (0.95 success at 1500, reports/learning-curves/),
+# and a run costs ~0.4 s per iteration on one core (~10-17 min per 1500-iteration run, depending on
+# what else runs). The three experiments hold 126k iterations (fig4 90k, cart 27k, transfer 9k):
+# about 8-12 h at two workers, spread over sessions (`caiman sweep` resumes). Kept as they are: the
+# iteration counts (the figures' x-axes), the physics (dt 0.01, 20 substeps per HL step: the planar
+# contact is stable there, coarser steps were not measured) and the 800 eval episodes (success
+# estimates within +-3.5 points; cutting them to 200 would save ~9% of a run, not worth the noise).
 description: The paper's budget (Fig. 4); num_envs chosen for a 2-core machine.
 set:
-  # Not given in the paper. 128 envs keep one 1500-iteration run near a quarter of an hour on
-  # 2 cores (DESIGN.md: ~12 min at N = 128, one thread) while CAI-kinematic still learned there.
   train.num_envs: 128
