@@ -39,6 +39,15 @@ def test_catalog_counts(catalog: Catalog) -> None:
     )
 
 
+def test_cai_ablations_share_every_calibrated_value(catalog: Catalog) -> None:
+    """CAI-kinematic and CAI-learned differ from CAIMAN only in the dynamics model, so the calibrated
+    CAI parameters (registry/methods/caiman.yaml) must be theirs too."""
+    caiman = catalog.method("caiman").model_dump(exclude={"name", "label", "description", "dynamics"})
+    for name in ("cai_kinematic", "cai_learned"):
+        other = catalog.method(name).model_dump(exclude={"name", "label", "description", "dynamics"})
+        assert other == caiman, name
+
+
 def test_table_ii_coefficients(catalog: Catalog) -> None:
     for name in ("caiman", "cai_kinematic", "cai_learned"):
         m = catalog.method(name)

@@ -5,7 +5,7 @@ bonus: cai
 dynamics: learned
 K: 64
 action_deviation: [0.3, 0.3, 0.4]
-sigma: 0.5         # see caiman.yaml for how it was chosen
+sigma: 0.5         # CAI values calibrated with CAIMAN: see caiman.yaml (study cai-calibration)
 eps_p: 0.75
 w1: null
 w2b: 40.0
