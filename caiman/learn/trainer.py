@@ -78,23 +78,31 @@ def rsl_config(run: RunSpec) -> dict[str, Any]:
             "state_normalization": m.rnd.state_normalization,
             "reward_normalization": m.rnd.reward_normalization,
         }
-    ppo = t.ppo
+    return ppo_runner_config(t, obs_groups, distribution, rnd_cfg)
+
+
+def ppo_runner_config(
+    train: Any, obs_groups: dict[str, list[str]], distribution: dict[str, Any], rnd_cfg: dict | None = None
+) -> dict[str, Any]:
+    """The rsl-rl runner dict from a training budget (steps_per_iteration, checkpoint_interval, policy,
+    ppo: caiman's TrainSpec or the low level's): normalised MLP actor and critic, PPO."""
+    ppo = train.ppo
     return {
-        "num_steps_per_env": t.steps_per_iteration,
-        "save_interval": t.checkpoint_interval,
+        "num_steps_per_env": train.steps_per_iteration,
+        "save_interval": train.checkpoint_interval,
         "obs_groups": obs_groups,
         "multi_gpu": None,
         "actor": {
             "class_name": "MLPModel",
-            "hidden_dims": list(t.policy.actor_hidden_dims),
-            "activation": t.policy.activation,
+            "hidden_dims": list(train.policy.actor_hidden_dims),
+            "activation": train.policy.activation,
             "obs_normalization": True,
             "distribution_cfg": distribution,
         },
         "critic": {
             "class_name": "MLPModel",
-            "hidden_dims": list(t.policy.critic_hidden_dims),
-            "activation": t.policy.activation,
+            "hidden_dims": list(train.policy.critic_hidden_dims),
+            "activation": train.policy.activation,
             "obs_normalization": True,
         },
         "algorithm": {

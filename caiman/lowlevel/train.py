@@ -71,45 +71,14 @@ class LowLevelResult:
 
 def rsl_config(spec: LowLevelSpec) -> dict[str, Any]:
     """rsl-rl 5.x config: actor on "policy" (48), critic on "critic" (56), both normalised."""
-    t, ppo = spec.train, spec.train.ppo
-    return {
-        "num_steps_per_env": t.steps_per_iteration,
-        "save_interval": t.checkpoint_interval,
-        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
-        "multi_gpu": None,
-        "actor": {
-            "class_name": "MLPModel",
-            "hidden_dims": list(t.policy.actor_hidden_dims),
-            "activation": t.policy.activation,
-            "obs_normalization": True,
-            "distribution_cfg": {
-                "class_name": "GaussianDistribution",
-                "init_std": ppo.init_noise_std,
-                "std_type": "scalar",
-            },
-        },
-        "critic": {
-            "class_name": "MLPModel",
-            "hidden_dims": list(t.policy.critic_hidden_dims),
-            "activation": t.policy.activation,
-            "obs_normalization": True,
-        },
-        "algorithm": {
-            "class_name": "PPO",
-            "learning_rate": ppo.learning_rate,
-            "num_learning_epochs": ppo.num_learning_epochs,
-            "num_mini_batches": ppo.num_mini_batches,
-            "clip_param": ppo.clip_param,
-            "gamma": ppo.gamma,
-            "lam": ppo.lam,
-            "value_loss_coef": ppo.value_loss_coef,
-            "entropy_coef": ppo.entropy_coef,
-            "max_grad_norm": ppo.max_grad_norm,
-            "desired_kl": ppo.desired_kl,
-            "schedule": ppo.schedule,
-            "rnd_cfg": None,
-        },
+    from caiman.learn.trainer import ppo_runner_config
+
+    distribution = {
+        "class_name": "GaussianDistribution",
+        "init_std": spec.train.ppo.init_noise_std,
+        "std_type": "scalar",
     }
+    return ppo_runner_config(spec.train, {"actor": ["policy"], "critic": ["critic"]}, distribution)
 
 
 class LowLevelTrainer:
@@ -374,17 +343,12 @@ class MlflowLowLevelSink:
         if runs:
             retry_locked(c.update_run)(runs[0].info.run_id, status="RUNNING")
             return cls(spec, runs[0].info.run_id)
-        git = provenance.git_info()
         tags = {
             HASH_TAG: spec.hash,
             "caiman.robot": spec.robot,
             "caiman.seed": str(spec.seed),
             "caiman.profile": spec.profile,
-            "caiman.git_commit": git["commit"],
-            "caiman.git_dirty": git["dirty"],
-            "mlflow.source.git.commit": git["commit"],
-            "caiman.versions": json.dumps(provenance.package_versions(), sort_keys=True),
-            "caiman.host": provenance.host(),
+            **provenance.provenance_tags(),
         }
         run = retry_locked(c.create_run)(exp_id, run_name=f"{spec.model_name}-s{spec.seed}", tags=tags)
         sink = cls(spec, run.info.run_id)

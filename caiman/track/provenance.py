@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import json
 import platform
 import socket
 import subprocess
@@ -49,3 +50,15 @@ def package_versions() -> dict[str, str]:
 
 def host() -> str:
     return socket.gethostname()
+
+
+def provenance_tags() -> dict[str, str]:
+    """The tags every caiman run carries: git commit and dirty flag, package versions, host."""
+    git = git_info()
+    return {
+        "caiman.git_commit": git["commit"],
+        "caiman.git_dirty": git["dirty"],
+        "mlflow.source.git.commit": git["commit"],
+        "caiman.versions": json.dumps(package_versions(), sort_keys=True),
+        "caiman.host": host(),
+    }

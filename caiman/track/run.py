@@ -39,7 +39,6 @@ def flatten(data: Any, prefix: str = "") -> dict[str, str]:
 
 
 def run_tags(spec: RunSpec) -> dict[str, str]:
-    git = provenance.git_info()
     tags = {
         HASH_TAG: spec.hash,
         "caiman.experiment": spec.experiment,
@@ -48,11 +47,7 @@ def run_tags(spec: RunSpec) -> dict[str, str]:
         "caiman.variant": spec.variant,
         "caiman.seed": str(spec.seed),
         "caiman.profile": spec.profile,
-        "caiman.git_commit": git["commit"],
-        "caiman.git_dirty": git["dirty"],
-        "mlflow.source.git.commit": git["commit"],
-        "caiman.versions": json.dumps(provenance.package_versions(), sort_keys=True),
-        "caiman.host": provenance.host(),
+        **provenance.provenance_tags(),
     }
     if spec.residual_from:
         tags["caiman.residual_from"] = spec.residual_from
