@@ -119,6 +119,14 @@ class CommandLimits(Strict):
     wz: PositiveFloat = Field(default=1.2, description="yaw rate limit |wz| (rad/s)")
 
 
+def check_divides(*steps: tuple[str, float, float]) -> None:
+    """Each (name, small, big): `small` must fit into `big` a whole number (>= 1) of times."""
+    for name, small, big in steps:
+        ratio = big / small
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(f"{name}={small} must divide {big} a whole number of times")
+
+
 class TaskSpec(Strict):
     """A pushing task: the scene, the initial state distribution, timing and success."""
 
@@ -145,14 +153,11 @@ class TaskSpec(Strict):
 
     @model_validator(mode="after")
     def _timing(self) -> TaskSpec:
-        for name, small, big in (
+        check_divides(
             ("ll_dt", self.ll_dt, self.hl_dt),
             ("physics_dt", self.physics_dt, self.ll_dt),
             ("hl_dt", self.hl_dt, self.episode_s),
-        ):
-            ratio = big / small
-            if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-                raise ValueError(f"{name}={small} must divide {big} a whole number of times")
+        )
         return self
 
     @property

@@ -413,14 +413,8 @@ def _work(job: _Job) -> None:
     from optuna.trial import TrialState
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = _storage(job.storage)
-    existing = len(optuna.load_study(study_name=job.study, storage=storage).get_trials(deepcopy=False))
-    study = optuna.load_study(
-        study_name=job.study,
-        storage=storage,
-        pruner=_pruner(job.space),
-        sampler=_sampler(job.space, job.worker, existing),
-    )
+    study = optuna.load_study(study_name=job.study, storage=_storage(job.storage), pruner=_pruner(job.space))
+    study.sampler = _sampler(job.space, job.worker, len(study.get_trials(deepcopy=False)))
     if job.n_trials <= 0:
         return
     study.optimize(

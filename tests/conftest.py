@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+import torch
 
 from caiman.catalog import Catalog
 
@@ -47,3 +48,12 @@ def user_registry(tmp_path: Path) -> Path:
     for kind in ("tasks", "methods", "profiles", "experiments"):
         (tmp_path / kind).mkdir()
     return tmp_path
+
+
+@pytest.fixture
+def one_torch_thread():
+    """torch on one thread for the test, restored afterwards (timings and results stay comparable)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -163,6 +163,19 @@ def load_checkpoint(path: Path) -> dict:
         return torch.load(path, weights_only=True)
 
 
+def flush_to_sink(sink: Any, pending: list, checkpoint: Path, iteration: int) -> None:
+    """Hand the metric rows not yet in the store and the checkpoint to `sink` (None: drop them),
+    then empty `pending`. Rows at or below the sink's last step are skipped: a crash between a
+    checkpoint and its flush must not log them twice."""
+    if sink is not None:
+        last = sink.last_step()
+        rows = [(it, m) for it, m in pending if it > last]
+        if rows:
+            sink.log_metrics(rows)
+        sink.log_checkpoint(checkpoint, iteration)
+    pending.clear()
+
+
 class Trainer:
     """Trains one RunSpec. `train()` resumes from `workdir/checkpoint.pt` when it exists."""
 
@@ -388,15 +401,7 @@ class Trainer:
             self.pending.append((iteration, row))
 
     def _flush(self) -> None:
-        if self.sink is None:
-            self.pending.clear()
-            return
-        last = self.sink.last_step()  # a crash between checkpoint and flush must not log twice
-        rows = [(it, m) for it, m in self.pending if it > last]
-        if rows:
-            self.sink.log_metrics(rows)
-        self.sink.log_checkpoint(self.checkpoint_path, self.iteration)
-        self.pending.clear()
+        flush_to_sink(self.sink, self.pending, self.checkpoint_path, self.iteration)
 
     # ------------------------------------------------------------------ state
 

@@ -16,7 +16,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from caiman.errors import SpecError, from_validation_error
-from caiman.spec import NetworkSpec, PositiveFloat, PositiveInt, PPOSpec, Strict, spec_hash
+from caiman.spec import NetworkSpec, PositiveFloat, PositiveInt, PPOSpec, Strict, check_divides, spec_hash
 
 NonNegativeFloat = Annotated[float, Field(ge=0)]
 Range = Annotated[tuple[float, float], Field(description="[low, high], inclusive")]
@@ -70,13 +70,10 @@ class TimingSpec(Strict):
 
     @model_validator(mode="after")
     def _divides(self) -> TimingSpec:
-        for name, small, big in (
+        check_divides(
             ("physics_dt", self.physics_dt, self.control_dt),
             ("control_dt", self.control_dt, self.episode_s),
-        ):
-            ratio = big / small
-            if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-                raise ValueError(f"{name}={small} must divide {big} a whole number of times")
+        )
         return self
 
     @property
@@ -163,15 +160,8 @@ class RandomizationSpec(Strict):
         default=1.0, description="a push sets the base's world (vx, vy) uniform in +-this (m/s)"
     )
 
-    _ranges = field_validator("friction", "added_mass")(_check_optional_range)
-    _positive = field_validator("pd_scale", "push_interval_s")(_check_positive_range)
-
-    @field_validator("friction")
-    @classmethod
-    def _friction(cls, value: tuple[float, float] | None) -> tuple[float, float] | None:
-        if value is not None and value[0] <= 0:
-            raise ValueError("bounds must be > 0")
-        return value
+    _ranges = field_validator("added_mass")(_check_optional_range)
+    _positive = field_validator("friction", "pd_scale", "push_interval_s")(_check_positive_range)
 
 
 class NoiseSpec(Strict):

@@ -37,7 +37,7 @@ from typing import Any, Protocol
 import torch
 from rsl_rl.algorithms import PPO
 
-from caiman.learn.trainer import atomic_torch_save, load_checkpoint
+from caiman.learn.trainer import atomic_torch_save, flush_to_sink, load_checkpoint, ppo_runner_config
 from caiman.lowlevel.env import Go2VelocityEnv
 from caiman.lowlevel.evaluate import AXES, LowLevelEval, evaluate_lowlevel
 from caiman.lowlevel.spec import LowLevelSpec
@@ -71,8 +71,6 @@ class LowLevelResult:
 
 def rsl_config(spec: LowLevelSpec) -> dict[str, Any]:
     """rsl-rl 5.x config: actor on "policy" (48), critic on "critic" (56), both normalised."""
-    from caiman.learn.trainer import ppo_runner_config
-
     distribution = {
         "class_name": "GaussianDistribution",
         "init_std": spec.train.ppo.init_noise_std,
@@ -205,15 +203,7 @@ class LowLevelTrainer:
         return metrics
 
     def _flush(self) -> None:
-        if self.sink is None:
-            self.pending.clear()
-            return
-        last = self.sink.last_step()  # a crash between checkpoint and flush must not log twice
-        rows = [(it, m) for it, m in self.pending if it > last]
-        if rows:
-            self.sink.log_metrics(rows)
-        self.sink.log_checkpoint(self.checkpoint_path, self.iteration)
-        self.pending.clear()
+        flush_to_sink(self.sink, self.pending, self.checkpoint_path, self.iteration)
 
     # ------------------------------------------------------------------ policy
 

@@ -180,7 +180,7 @@ def _stop(procs: dict[str, mp.Process], by_hash: dict[str, RunState], q, grace_s
         _drain(q, by_hash, timeout=0.5)
     for h, p in procs.items():
         st = by_hash[h]
-        if st.status == "RUNNING" or (st.status == "FAILED" and st.error == "interrupted"):
+        if st.status == "RUNNING":  # stopped before it could report
             st.status, st.error = "FAILED", "interrupted"
             if p.exitcode is not None and p.exitcode < 0:
                 mark_lost(st.spec, "interrupted")
