@@ -68,7 +68,7 @@ def test_shipped_spec_and_profile() -> None:
         1000,
     )
     assert (s.control.kp, s.control.kd, s.control.action_scale) == (go2.KP, go2.KD, 0.25)
-    assert s.train.steps_per_iteration == 24 and s.train.policy.actor_hidden_dims == [512, 256, 128]
+    assert s.train.steps_per_iteration == 24 and s.train.policy.actor_hidden_dims == [128, 64, 32]
     assert set(s.rewards.weights) <= set(REWARD_TERMS) and s.rewards.weights["track_lin_vel_xy_exp"] > 0
     smoke = load_lowlevel("go2", "smoke")
     assert smoke.profile == "smoke" and smoke.train.num_envs == 32 and smoke.train.iterations == 30
