@@ -324,3 +324,97 @@ def test_a_task_or_scene_that_does_not_fit_the_policy_is_refused(
     task = go2_task("single_object")
     with pytest.raises(ValueError, match="servos"):
         make_lowlevel(task, scene.build_model(task))
+
+
+# --------------------------------------------------------------------------- HL training on the Go2
+
+# Every task and every method once: six short HL trainings on the Go2 under the tiny LL policy.
+PAIRS = [
+    ("single_object", "heuristics"),
+    ("single_wall", "cai_kinematic"),
+    ("multi_wall", "cai_learned"),
+    ("cart", "rnd_full"),
+    ("single_wall_random_target", "rnd_object"),
+    ("single_object", "caiman"),
+]
+GO2_RUN = {
+    "task.robot": "go2",
+    "train.num_envs": 4,
+    "train.iterations": 2,
+    "train.eval_interval": 2,
+    "train.eval_episodes": 4,
+    "train.eval_num_envs": 4,
+    "train.checkpoint_interval": 1,
+    "train.dynamics.batch_size": 16,
+    "train.dynamics.warmup_transitions": 16,
+}
+
+
+def test_pairs_cover_every_task_and_method() -> None:
+    assert {t for t, _ in PAIRS} == set(TASKS) and {m for _, m in PAIRS} == set(Catalog().names("methods"))
+
+
+@pytest.mark.parametrize(("task", "method"), PAIRS)
+def test_every_task_and_method_trains_on_the_go2(
+    policy: Path, tmp_path: Path, task: str, method: str
+) -> None:
+    from caiman.learn.trainer import Trainer
+    from caiman.orchestrate.expand import resolve_single
+
+    from .test_trainer import ListSink
+
+    spec = resolve_single(Catalog(), task, method, 0, "smoke", GO2_RUN)
+    sink = ListSink()
+    trainer = Trainer(spec, tmp_path / "run", sink=sink, nthread=1)
+    assert isinstance(trainer.env.lowlevel, Go2LowLevel)
+    result = trainer.train()
+    assert result.iterations == 2 and sink.checkpoints == [1, 2]
+    rows = dict(sink.rows)
+    assert sorted(rows) == [0, 1, 2]  # an evaluation before training, then one row per iteration
+    values = [v for m in rows.values() for v in m.values()]
+    assert np.isfinite(values).all()
+    assert 0.0 <= rows[2]["eval/success_rate"] <= 1.0 and rows[2]["env/unstable_resets"] == 0
+    bonus = {"cai": "reward/cai", "rnd": "reward/rnd", "heuristic": "reward/heuristic"}.get(spec.method.bonus)
+    if bonus:
+        assert bonus in rows[2]
+
+
+def test_a_resumed_run_keeps_the_lowlevel_policy_it_started_with(
+    tiny_policy: Path, zeros_policy: Path, tmp_path: Path, monkeypatch
+) -> None:
+    """The HL run pins its LL policy (a copy in its workdir, logged to its MLflow run); a resume under
+    another CAIMAN_LOWLEVEL_POLICY (or a newer registered version) still walks with the first one."""
+    from caiman.learn.trainer import Trainer
+    from caiman.orchestrate.expand import resolve_single
+    from caiman.track.run import RunTracker
+
+    from .test_trainer import Interrupt
+
+    use_store(tmp_path, monkeypatch)
+    monkeypatch.setenv(POLICY_ENV, str(tiny_policy))
+    spec = resolve_single(Catalog(), "single_object", "heuristics", 0, "smoke", GO2_RUN)
+    work = tmp_path / "run"
+
+    def stop_after_one(it, metrics):
+        if it == 1:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        Trainer(spec, work, sink=RunTracker.open(spec), nthread=1, progress=stop_after_one).train()
+    pinned = work / "lowlevel" / "policy.pt"
+    assert pinned.is_file() and (work / "lowlevel" / "spec.json").is_file()
+
+    monkeypatch.setenv(POLICY_ENV, str(zeros_policy))  # what a fresh run would now pick up
+    tracker = RunTracker.open(spec)
+    trainer = Trainer(spec, work, sink=tracker, nthread=1)
+    assert trainer.lowlevel_policy == pinned and str(tiny_policy) in trainer.env.lowlevel.source
+    x = torch.randn(5, llenv.POLICY_DIM)
+    assert torch.equal(trainer.env.lowlevel.policy(x), torch.jit.load(str(tiny_policy))(x))
+    assert not torch.equal(trainer.env.lowlevel.policy(x), torch.zeros(5, 12))
+    trainer.train()
+    tracker.finish(trainer)
+
+    run = tracker.client.get_run(tracker.run_id)
+    assert run.data.tags["caiman.lowlevel_policy"] == str(tiny_policy)
+    logged = {a.path for a in tracker.client.list_artifacts(tracker.run_id, "lowlevel")}
+    assert logged == {"lowlevel/policy.pt", "lowlevel/spec.json", "lowlevel/source.txt"}

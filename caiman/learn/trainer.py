@@ -200,7 +200,18 @@ class Trainer:
         torch.set_num_threads(self.nthread)
         torch.manual_seed(run.seed)
 
-        self.env = PushEnv(run.task, run.train.num_envs, seed=run.seed, nthread=self.nthread)
+        self.lowlevel_policy: Path | None = None  # the Go2 LL policy this run keeps (resumes included)
+        if run.task.robot == "go2":
+            from caiman.sim.go2_lowlevel import pin_lowlevel_policy
+
+            self.lowlevel_policy = pin_lowlevel_policy(self.workdir / "lowlevel")
+        self.env = PushEnv(
+            run.task,
+            run.train.num_envs,
+            seed=run.seed,
+            nthread=self.nthread,
+            lowlevel_policy=self.lowlevel_policy,
+        )
         self.obs = self.env.get_observations()
         with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints the models
             self.alg: PPO = PPO.construct_algorithm(self.obs, self.env, rsl_config(run), "cpu")
@@ -382,6 +393,7 @@ class Trainer:
             t.eval_episodes,
             min(t.eval_num_envs, t.eval_episodes),
             seed=self.run.seed + 1_000_003,
+            lowlevel_policy=self.lowlevel_policy,
         )
         self.alg.train_mode()
         self.evals.append((self.iteration, float(result.success_rate)))

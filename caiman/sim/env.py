@@ -27,6 +27,7 @@ a finite stand-in and must be filtered out) and log (scalar floats for rsl-rl's 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -49,16 +50,19 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-def make_lowlevel(task: TaskSpec, model: mujoco.MjModel) -> LowLevel:
-    """The low level a task asks for. The Go2's policy is CAIMAN_LOWLEVEL_POLICY (a TorchScript file),
-    else the newest `lowlevel-go2` in the MLflow registry; without one, a SpecError names
-    `caiman lowlevel train --robot go2`."""
+def make_lowlevel(task: TaskSpec, model: mujoco.MjModel, policy_file: Path | None = None) -> LowLevel:
+    """The low level a task asks for. The Go2's policy is `policy_file` (one `pin_lowlevel_policy`
+    wrote), else CAIMAN_LOWLEVEL_POLICY (a TorchScript file), else the newest `lowlevel-go2` in the
+    MLflow registry; without one, a SpecError names `caiman lowlevel train --robot go2`."""
     if task.robot == "planar":
         return PlanarLowLevel(task, model)
     if task.robot == "go2":
-        from caiman.sim.go2_lowlevel import Go2LowLevel, load_lowlevel_policy
+        from caiman.sim.go2_lowlevel import Go2LowLevel, load_lowlevel_policy, load_pinned_policy
 
-        policy, spec, source = load_lowlevel_policy()
+        if policy_file is not None:
+            policy, spec, source = load_pinned_policy(policy_file)
+        else:
+            policy, spec, source = load_lowlevel_policy()
         return Go2LowLevel(task, model, policy, spec, source)
     raise NotImplementedError(f"low level {task.robot!r} is not implemented yet")
 
@@ -66,7 +70,15 @@ def make_lowlevel(task: TaskSpec, model: mujoco.MjModel) -> LowLevel:
 class PushEnv(VecEnv):
     """Batched pushing task: HL commands (vx, vy, wz) in the robot frame every hl_dt seconds."""
 
-    def __init__(self, task: TaskSpec, num_envs: int, seed: int, nthread: int | None = None, device="cpu"):
+    def __init__(
+        self,
+        task: TaskSpec,
+        num_envs: int,
+        seed: int,
+        nthread: int | None = None,
+        device="cpu",
+        lowlevel_policy: Path | None = None,
+    ):
         self.task = task
         self.num_envs = int(num_envs)
         self.num_actions = 3
@@ -77,7 +89,7 @@ class PushEnv(VecEnv):
         self.model = scene.build_model(task)
         nthread = (os.cpu_count() or 1) if nthread is None else nthread
         self.batch = mjbatch.Batch(self.model, self.num_envs, min(nthread, self.num_envs))
-        self.lowlevel = make_lowlevel(task, self.model)
+        self.lowlevel = make_lowlevel(task, self.model, lowlevel_policy)
         self.lowlevel.attach(self.batch)
         self.cfg = {
             "task": task.model_dump(mode="json"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -32,18 +33,20 @@ def evaluate(
     num_envs: int,
     seed: int,
     nthread: int | None = None,
+    lowlevel_policy: Path | None = None,
 ) -> EvalResult:
     """Run `policy` for `episodes` full episodes on `num_envs` parallel envs (fewer if episodes is smaller).
 
     Deterministic for a given seed (and a deterministic policy). Domain randomisation stays on, as in
     training. Success is the object-target distance below task.success_threshold at the last step;
     an episode ended early by an instability counts as a failure, with its last finite distance.
+    `lowlevel_policy`: the Go2 LL policy a run pinned (see make_lowlevel).
     """
     if episodes <= 0:
         raise ValueError("episodes must be > 0")
     n = min(num_envs, episodes)
     quota = math.ceil(episodes / n)
-    env = PushEnv(task, n, seed, nthread=nthread)
+    env = PushEnv(task, n, seed, nthread=nthread, lowlevel_policy=lowlevel_policy)
     dist = np.full((quota, n), np.nan)
     success = np.zeros((quota, n), bool)
     count = np.zeros(n, np.int64)

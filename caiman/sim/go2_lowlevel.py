@@ -15,7 +15,8 @@ every LL step as the LL env does) is reported in Advance.fell; the env treats it
 resets it.
 
 The policy comes from `load_lowlevel_policy`: the TorchScript file named by CAIMAN_LOWLEVEL_POLICY,
-else the newest version of `lowlevel-go2` in the MLflow registry. The LowLevelSpec it was trained
+else the newest version of `lowlevel-go2` in the MLflow registry; a training run pins the one it
+started with (`pin_lowlevel_policy`, a copy in its workdir) and resumes on it. The LowLevelSpec it was trained
 with (gains, action scale, nominal pose, timing, termination) is its run's spec.json (beside the
 file, as `caiman lowlevel train` leaves it, or the registered run's artifact), else the built-in
 registry/lowlevel/go2.yaml.
@@ -205,6 +206,36 @@ class Go2LowLevel(LowLevel):
 
 
 # --------------------------------------------------------------------------- the policy
+
+
+PINNED_POLICY = "policy.pt"
+PINNED_SPEC = "spec.json"
+PINNED_SOURCE = "source.txt"
+
+
+def pin_lowlevel_policy(folder: Path) -> Path:
+    """The LL policy a run keeps for its whole life: `folder/policy.pt` (with its spec.json and a
+    source.txt saying where it came from). The first call copies the one `load_lowlevel_policy` finds
+    there; later calls (a resumed run) return the copy, so a newer registered version or another
+    CAIMAN_LOWLEVEL_POLICY never changes a run halfway."""
+    pinned = folder / PINNED_POLICY
+    if pinned.is_file():
+        return pinned
+    policy, spec, source = load_lowlevel_policy()
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / PINNED_SPEC).write_text(spec.model_dump_json(indent=2))
+    (folder / PINNED_SOURCE).write_text(source + "\n")
+    tmp = folder / (PINNED_POLICY + ".tmp")
+    torch.jit.save(policy, str(tmp))
+    os.replace(tmp, pinned)  # last: a run killed while pinning pins again
+    return pinned
+
+
+def load_pinned_policy(file: Path) -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
+    """(policy, spec, source) of a file `pin_lowlevel_policy` wrote."""
+    note = file.with_name(PINNED_SOURCE)
+    origin = note.read_text().strip() if note.is_file() else "unknown"
+    return _load(file, str(file)), _spec_beside(file), f"{origin} (pinned at {file})"
 
 
 def load_lowlevel_policy() -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:

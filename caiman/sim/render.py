@@ -89,16 +89,18 @@ def render_rollout(
     height: int = 400,
     steps: int | None = None,
     on_step: Callable[[TensorDict, dict], None] | None = None,
+    lowlevel_policy: Path | None = None,
 ) -> list[np.ndarray]:
     """Run one episode of `policy` and write it as a GIF, one frame per HL step (fps 5 is real time).
 
     `on_step(obs_before, extras)` sees every step (e.g. to record CAI and contact beside the frames).
+    `lowlevel_policy`: the Go2 LL policy a run pinned (see make_lowlevel).
     Returns the frames (height, width, 3) uint8.
     """
     out = Path(out)
     if out.suffix.lower() != ".gif":
         raise ValueError(f"{out}: only .gif is supported (Pillow)")
-    env = PushEnv(task, 1, seed=seed, nthread=1)
+    env = PushEnv(task, 1, seed=seed, nthread=1, lowlevel_policy=lowlevel_policy)
     cam = scene_camera(task)
     steps = steps or task.episode_steps
     frames = []

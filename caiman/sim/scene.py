@@ -84,6 +84,16 @@ def footprint_lever_arm(length: float, width: float, n: int = 200) -> float:
     return float(np.hypot(gx, gy).mean())
 
 
+def pushing_half_length(task: TaskSpec) -> float:
+    """How far ahead of the base the robot's pushing face lies (m): the planar box's front, or the
+    Go2's trunk front (its only geom that touches the object)."""
+    if task.robot == "go2":
+        from caiman.sim import go2
+
+        return go2.TRUNK_HALF[0]
+    return 0.5 * ROBOT.size[0]
+
+
 def object_radius(obj: ObjectSpec) -> float:
     """Half diagonal of the object's footprint (m)."""
     return 0.5 * math.hypot(obj.size[0], obj.size[1])

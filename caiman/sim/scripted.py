@@ -23,7 +23,7 @@ class ScriptedPusher:
         self.task = task
         self.speed = speed
         self.gain = gain
-        self.contact_gap = 0.5 * scene.ROBOT.size[0] + 0.5 * task.object.size[0]
+        self.contact_gap = scene.pushing_half_length(task) + 0.5 * task.object.size[0]
         self.clearance = scene.ROBOT.radius + scene.object_radius(task.object) + 0.1
         lim = task.command_limits
         self.limits = np.array([lim.vx, lim.vy, lim.wz])

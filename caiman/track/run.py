@@ -73,6 +73,7 @@ class RunTracker:
         self.run_id = run_id
         self.gifs = gifs and os.environ.get("CAIMAN_EVAL_GIFS", "1") != "0"
         self.client = client()
+        self._lowlevel_logged = False
 
     @classmethod
     def open(
@@ -136,6 +137,12 @@ class RunTracker:
     def log_checkpoint(self, path: Path, iteration: int) -> None:
         retry_locked(self.client.log_artifact)(self.run_id, str(path), "checkpoints")
         retry_locked(self.client.set_tag)(self.run_id, "caiman.checkpoint_iteration", str(iteration))
+        pinned = path.parent / "lowlevel"
+        if pinned.is_dir() and not self._lowlevel_logged:  # the Go2 LL policy this run is pinned to
+            retry_locked(self.client.log_artifacts)(self.run_id, str(pinned), "lowlevel")
+            source = (pinned / "source.txt").read_text().strip()
+            retry_locked(self.client.set_tag)(self.run_id, "caiman.lowlevel_policy", source)
+            self._lowlevel_logged = True
 
     def log_eval(self, iteration: int, result: Any, trainer: Any) -> None:
         if not self.gifs:
@@ -144,7 +151,13 @@ class RunTracker:
 
         with tempfile.TemporaryDirectory() as tmp:
             gif = Path(tmp) / f"eval_{iteration:05d}.gif"
-            render_rollout(self.spec.task, trainer.policy_fn(), gif, seed=self.spec.seed + 1_000_003)
+            render_rollout(
+                self.spec.task,
+                trainer.policy_fn(),
+                gif,
+                seed=self.spec.seed + 1_000_003,
+                lowlevel_policy=trainer.lowlevel_policy,
+            )
             retry_locked(self.client.log_artifact)(self.run_id, str(gif), "eval")
 
     # ------------------------------------------------------------------ lifecycle
