@@ -500,6 +500,23 @@ def bench_env_cmd(
     typer.echo(json.dumps(result, sort_keys=True) if as_json else format_bench(result))
 
 
+@bench_app.command("robot")
+def bench_robot_cmd(
+    num_envs: Annotated[str, typer.Option("--num-envs", help="comma-separated env counts")] = "16,64",
+    as_json: Annotated[bool, typer.Option("--json", help="one JSON object")] = False,
+    task: Annotated[str, typer.Option("--task")] = "single_object",
+) -> None:
+    """HL steps/s of a task with the Go2 (its LL policy at 50 Hz) and with the planar base; their ratio."""
+    from caiman.sim.bench_robot import bench_robot, format_bench_robot, to_json
+    from caiman.sim.go2_lowlevel import load_lowlevel_policy
+
+    counts = _int_list(num_envs, "--num-envs")
+    spec = State.catalog().task(task)
+    _, _, source = load_lowlevel_policy()  # a missing policy: one line naming `caiman lowlevel train`
+    result = bench_robot(counts, spec)
+    typer.echo(to_json(result) if as_json else format_bench_robot(result, source))
+
+
 @bench_app.command("cai")
 def bench_cai_cmd(
     num_envs: Annotated[int, typer.Option("--num-envs", min=1)] = 256,

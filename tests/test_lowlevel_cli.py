@@ -34,3 +34,29 @@ def test_train_registers_the_policy_and_eval_reads_it(cli, tmp_path: Path, monke
     assert res.code == 0, res.err
     assert "lowlevel-go2 version 1: 4 episodes of 2 s" in res.out
     assert all(f"{axis}: tracking RMS" in res.out for axis in ("vx", "vy", "wz"))
+
+
+def test_bench_robot_compares_the_go2_with_the_planar_base(cli, tmp_path: Path, monkeypatch) -> None:
+    import json
+
+    import torch
+
+    use_store(tmp_path, monkeypatch, copy=False)
+    res = cli("bench", "robot", "--num-envs", "4")
+    assert res.code == 2 and "caiman lowlevel train --robot go2" in res.err
+    assert len(res.err.strip().splitlines()) == 1
+
+    class Zeros(torch.nn.Module):
+        def forward(self, obs: torch.Tensor) -> torch.Tensor:
+            return torch.zeros(obs.shape[0], 12)
+
+    policy = tmp_path / "zeros.pt"
+    torch.jit.script(Zeros()).save(str(policy))
+    monkeypatch.setenv("CAIMAN_LOWLEVEL_POLICY", str(policy))
+    res = cli("bench", "robot", "--num-envs", "4", "--json")
+    assert res.code == 0, res.err
+    (row,) = json.loads(res.out).values()
+    assert row["planar_hl_steps_per_s"] > 0 and row["go2_hl_steps_per_s"] > 0
+    assert row["go2_over_planar"] == row["go2_hl_steps_per_s"] / row["planar_hl_steps_per_s"]
+    # 10 policy inferences and 40 physics steps of a 12-joint robot per HL step, against 20 planar ones
+    assert row["go2_over_planar"] < 1.0
