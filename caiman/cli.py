@@ -614,19 +614,48 @@ def lowlevel_eval(
     from caiman.lowlevel.evaluate import evaluate_lowlevel
     from caiman.lowlevel.spec import load_lowlevel
     from caiman.lowlevel.train import resolve_lowlevel
+    from caiman.sim.go2_lowlevel import registered_spec, spec_beside
 
-    spec = load_lowlevel(robot)
+    load_lowlevel(robot)  # an unknown robot: one line naming the known ones
     if policy is None:
         version, policy = resolve_lowlevel(robot, alias)
         source = f"lowlevel-{robot} version {version}"
+        spec = registered_spec(f"lowlevel-{robot}", version, policy)  # the spec it was trained with
     elif not policy.is_file():
         raise SpecError("--policy", f"no such file: {policy}")
     else:
         source = str(policy)
+        spec = spec_beside(policy, robot)
     ev = evaluate_lowlevel(policy, spec, episodes, seconds, seed=seed, nthread=threads)
     typer.echo(f"{source}: {episodes} episodes of {seconds:g} s, fall rate {ev.fall_rate:.3f}")
     for axis in ev.rms:
         typer.echo(f"  {axis}: tracking RMS {ev.rms[axis]:.3f} (standing still: {ev.command_rms[axis]:.3f})")
+
+
+@lowlevel_app.command("report")
+def lowlevel_report(
+    robot: RobotOpt = "go2",
+    alias: Annotated[str, typer.Option("--alias", help="registered version: latest or seed<k>")] = "latest",
+    out: Annotated[
+        Path | None, typer.Option("--out", help="folder (default: reports/lowlevel-ROBOT)")
+    ] = None,
+    episodes: Annotated[int, typer.Option("--episodes", min=1, help="evaluation episodes")] = 256,
+    seconds: Annotated[float, typer.Option("--seconds", help="episode length (s)")] = 20.0,
+    seed: Annotated[int, typer.Option("--seed", help="command sampling seed")] = 0,
+    threads: Annotated[int, typer.Option("--threads", min=1)] = 1,
+) -> None:
+    """The registered policy, its training curves and a fresh evaluation against the targets, as a
+    committable folder (policy.pt, spec.json, history.csv, eval.json, curves.png, README.md)."""
+    from caiman.lowlevel.report import write_lowlevel_report
+    from caiman.lowlevel.spec import load_lowlevel
+
+    load_lowlevel(robot)
+    readme = write_lowlevel_report(
+        robot, out or Path("reports") / f"lowlevel-{robot}", alias, episodes, seconds, seed, threads
+    )
+    typer.echo(
+        f"wrote {readme.parent}/ (README.md, policy.pt, spec.json, history.csv, eval.json, curves.png)"
+    )
 
 
 def main() -> None:

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+
+import pandas as pd
+import pytest
 
 from .tracking import use_store
 
@@ -35,10 +39,45 @@ def test_train_registers_the_policy_and_eval_reads_it(cli, tmp_path: Path, monke
     assert "lowlevel-go2 version 1: 4 episodes of 2 s" in res.out
     assert all(f"{axis}: tracking RMS" in res.out for axis in ("vx", "vy", "wz"))
 
+    # the report: the registered policy and its spec, the history, a fresh evaluation, the README
+    res = cli("lowlevel", "report", "--episodes", "4", "--seconds", "2", "--out", "rep")
+    assert res.code == 0, res.err
+    rep = tmp_path / "rep"
+    assert {p.name for p in rep.iterdir()} == {
+        "README.md",
+        "policy.pt",
+        "spec.json",
+        "history.csv",
+        "eval.json",
+        "curves.png",
+        "curves.pdf",
+    }
+    registered = Path(c.download_artifacts(version.run_id, "policy/policy.pt", str(tmp_path / "dl")))
+    assert (rep / "policy.pt").read_bytes() == registered.read_bytes()
+    spec = json.loads((rep / "spec.json").read_text())
+    assert spec["profile"] == "smoke" and spec["train"]["iterations"] == 3
+    history = pd.read_csv(rep / "history.csv")
+    assert list(history["iteration"]) == [1, 2, 3] and "tracking/rms_vx" in history
+    result = json.loads((rep / "eval.json").read_text())
+    assert result["evaluation"]["episodes"] == 4 and result["training"]["iterations"] == 3
+    assert result["training"]["compute_s"] == pytest.approx(
+        (history["perf/collect_s"] + history["perf/learn_s"]).sum()
+    )
+    readme = (rep / "README.md").read_text()
+    assert "lowlevel-go2 version 1" in readme and f"{result['evaluation']['rms']['vx']:.3f}" in readme
+    # the folder's policy runs the Go2 without the store
+    from caiman.catalog import Catalog
+    from caiman.sim import scene
+    from caiman.sim.env import make_lowlevel
+
+    monkeypatch.setenv("CAIMAN_LOWLEVEL_POLICY", str(rep / "policy.pt"))
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'gone' / 'mlflow.db'}")
+    task = Catalog().task("single_object").model_copy(update={"robot": "go2"})
+    ll = make_lowlevel(task, scene.build_model(task))
+    assert ll.spec.model_dump(mode="json") == spec
+
 
 def test_bench_robot_compares_the_go2_with_the_planar_base(cli, tmp_path: Path, monkeypatch) -> None:
-    import json
-
     import torch
 
     use_store(tmp_path, monkeypatch, copy=False)

@@ -235,7 +235,7 @@ def load_pinned_policy(file: Path) -> tuple[torch.jit.ScriptModule, LowLevelSpec
     """(policy, spec, source) of a file `pin_lowlevel_policy` wrote."""
     note = file.with_name(PINNED_SOURCE)
     origin = note.read_text().strip() if note.is_file() else "unknown"
-    return _load(file, str(file)), _spec_beside(file), f"{origin} (pinned at {file})"
+    return _load(file, str(file)), spec_beside(file), f"{origin} (pinned at {file})"
 
 
 def load_lowlevel_policy() -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
@@ -250,7 +250,7 @@ def load_lowlevel_policy() -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
             raise SpecError(
                 POLICY_ENV, f"{path}: no such file (a TorchScript low-level policy); {TRAIN_HINT}"
             )
-        return _load(file, str(file)), _spec_beside(file), str(file)
+        return _load(file, str(file)), spec_beside(file), str(file)
     from caiman.lowlevel.train import resolve_lowlevel
 
     try:
@@ -260,7 +260,7 @@ def load_lowlevel_policy() -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
             "robot go2", f"no low-level policy: {POLICY_ENV} is not set and {err.message}"
         ) from None
     source = f"lowlevel-go2 version {version}"
-    return _load(file, source), _registered_spec(version, file), source
+    return _load(file, source), registered_spec("lowlevel-go2", version, file), source
 
 
 def _load(file: Path, source: str) -> torch.jit.ScriptModule:
@@ -288,20 +288,22 @@ def _read_spec(file: Path) -> LowLevelSpec:
         raise SpecError(str(file), f"not a low-level spec ({err})") from None
 
 
-def _spec_beside(policy: Path) -> LowLevelSpec:
+def spec_beside(policy: Path, robot: str = "go2") -> LowLevelSpec:
     """The spec.json that `caiman lowlevel train` writes beside policy.pt, else the built-in spec."""
     file = policy.with_name("spec.json")
-    return _read_spec(file) if file.is_file() else load_lowlevel("go2")
+    return _read_spec(file) if file.is_file() else load_lowlevel(robot)
 
 
-def _registered_spec(version: str, policy: Path) -> LowLevelSpec:
-    """The spec.json of the registered version's run, else the built-in spec (with a warning)."""
+def registered_spec(name: str, version: str, policy: Path) -> LowLevelSpec:
+    """The spec.json of a registered LL version's run, else the built-in spec (with a warning)."""
     import mlflow
 
-    from caiman.track.store import client, retry_locked, tracking_uri
+    from caiman.track.registry import model_version
+    from caiman.track.store import tracking_uri
 
+    robot = name.removeprefix("lowlevel-")
     try:
-        mv = retry_locked(client().get_model_version)("lowlevel-go2", version)
+        mv = model_version(name, version)
         local = mlflow.artifacts.download_artifacts(
             run_id=mv.run_id,
             artifact_path="spec.json",
@@ -310,9 +312,9 @@ def _registered_spec(version: str, policy: Path) -> LowLevelSpec:
         )
     except Exception as err:  # noqa: BLE001 - any store failure: fall back, but say so
         warnings.warn(
-            f"lowlevel-go2 version {version}: no spec.json in its run ({type(err).__name__}); "
-            "assuming the built-in registry/lowlevel/go2.yaml",
+            f"{name} version {version}: no spec.json in its run ({type(err).__name__}); "
+            f"assuming the built-in registry/lowlevel/{robot}.yaml",
             stacklevel=3,
         )
-        return load_lowlevel("go2")
+        return load_lowlevel(robot)
     return _read_spec(Path(local))

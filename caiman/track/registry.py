@@ -66,6 +66,11 @@ def resolve_version(name: str, alias: str, filename: str, hint: str, field: str)
     return str(mv.version), Path(local) / filename
 
 
+def model_version(name: str, version: str):
+    """The MLflow ModelVersion `name` / `version` of the configured store."""
+    return retry_locked(client().get_model_version)(name, version)
+
+
 def register_residual(c, run_id: str, spec: RunSpec) -> str:
     """A new version of `residual-<task>` from the run's `dynamics/` artifacts; returns the version."""
     return register_version(
