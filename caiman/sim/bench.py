@@ -29,12 +29,12 @@ from caiman.spec import TaskSpec
 KEYS = ("env_hl_steps_per_s", "raw_hl_steps_per_s", "naive_hl_steps_per_s", "env_over_raw", "env_over_naive")
 
 
-def _commands(task: TaskSpec, n: int, k: int, seed: int) -> np.ndarray:
+def random_commands(task: TaskSpec, n: int, k: int, seed: int) -> np.ndarray:
     lim = np.array([task.command_limits.vx, task.command_limits.vy, task.command_limits.wz])
     return np.random.default_rng(seed).uniform(-lim, lim, (k, n, 3))
 
 
-def _timed(fn, seconds: float, min_calls: int = 3) -> float:
+def calls_per_second(fn, seconds: float, min_calls: int = 3) -> float:
     """Calls of fn per second over at least `seconds` and min_calls calls."""
     calls, t0 = 0, time.perf_counter()
     while True:
@@ -123,7 +123,7 @@ def _bench_one(
 ) -> dict[str, list]:
     """Batch calls per second of env, raw and naive, `repeats` interleaved measurements each."""
     env = PushEnv(task, n, seed, nthread=nthread)
-    cmds = _commands(task, n, 16, seed)
+    cmds = random_commands(task, n, 16, seed)
     tcmds = torch.from_numpy(cmds).float()
     raw = mjbatch.Batch(env.model, n, min(nthread, n))
     init = env.batch.state.copy()
@@ -155,7 +155,7 @@ def _bench_one(
     rates: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(repeats):
         for name, fn in runs.items():
-            rates[name].append(_timed(fn, seconds))
+            rates[name].append(calls_per_second(fn, seconds))
     return rates
 
 

@@ -14,7 +14,7 @@ import statistics
 
 import torch
 
-from caiman.sim.bench import _commands, _timed
+from caiman.sim.bench import calls_per_second, random_commands
 from caiman.sim.env import PushEnv
 from caiman.spec import TaskSpec
 
@@ -57,7 +57,7 @@ def _stepper(env: PushEnv, cmds: torch.Tensor):
 
 def _bench_one(task: TaskSpec, n: int, seconds: float, repeats: int, nthread: int, seed: int) -> dict:
     """HL steps per second of each robot, `repeats` interleaved measurements each."""
-    cmds = torch.from_numpy(_commands(task, n, 16, seed)).float()
+    cmds = torch.from_numpy(random_commands(task, n, 16, seed)).float()
     steps = {
         r: _stepper(PushEnv(task.model_copy(update={"robot": r}), n, seed, nthread=nthread), cmds)
         for r in ROBOTS
@@ -67,7 +67,7 @@ def _bench_one(task: TaskSpec, n: int, seconds: float, repeats: int, nthread: in
     rates: dict[str, list[float]] = {r: [] for r in ROBOTS}
     for _ in range(repeats):
         for r in ROBOTS:
-            rates[r].append(n * _timed(steps[r], seconds))
+            rates[r].append(n * calls_per_second(steps[r], seconds))
     return rates
 
 
