@@ -30,6 +30,7 @@ KEYS = ("env_hl_steps_per_s", "raw_hl_steps_per_s", "naive_hl_steps_per_s", "env
 
 
 def random_commands(task: TaskSpec, n: int, k: int, seed: int) -> np.ndarray:
+    """(k, n, 3) HL commands drawn uniformly within the task's command limits."""
     lim = np.array([task.command_limits.vx, task.command_limits.vy, task.command_limits.wz])
     return np.random.default_rng(seed).uniform(-lim, lim, (k, n, 3))
 
