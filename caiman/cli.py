@@ -507,8 +507,8 @@ def bench_robot_cmd(
     task: Annotated[str, typer.Option("--task")] = "single_object",
 ) -> None:
     """HL steps/s of a task with the Go2 (its LL policy at 50 Hz) and with the planar base; their ratio."""
+    from caiman.lowlevel.policy import load_lowlevel_policy
     from caiman.sim.bench_robot import bench_robot, format_bench_robot, to_json
-    from caiman.sim.go2_lowlevel import load_lowlevel_policy
 
     counts = _int_list(num_envs, "--num-envs")
     spec = State.catalog().task(task)
@@ -612,9 +612,9 @@ def lowlevel_eval(
 ) -> None:
     """Tracking error RMS per command axis over random commands, and the fall rate, on flat ground."""
     from caiman.lowlevel.evaluate import evaluate_lowlevel
+    from caiman.lowlevel.policy import registered_spec, spec_beside
     from caiman.lowlevel.spec import load_lowlevel
     from caiman.lowlevel.train import resolve_lowlevel
-    from caiman.sim.go2_lowlevel import registered_spec, spec_beside
 
     load_lowlevel(robot)  # an unknown robot: one line naming the known ones
     if policy is None:

@@ -16,11 +16,12 @@ import torch
 from caiman.catalog import Catalog
 from caiman.errors import SpecError
 from caiman.lowlevel import env as llenv
+from caiman.lowlevel.policy import POLICY_ENV
 from caiman.lowlevel.spec import load_lowlevel
 from caiman.lowlevel.train import train_lowlevel
 from caiman.sim import PushEnv, go2, scene
 from caiman.sim.env import make_lowlevel
-from caiman.sim.go2_lowlevel import POLICY_ENV, Go2LowLevel
+from caiman.sim.go2_lowlevel import Go2LowLevel
 from caiman.spec import RandomizationSpec
 
 from .tracking import use_store

@@ -202,7 +202,7 @@ class Trainer:
 
         self.lowlevel_policy: Path | None = None  # the Go2 LL policy this run keeps (resumes included)
         if run.task.robot == "go2":
-            from caiman.sim.go2_lowlevel import pin_lowlevel_policy
+            from caiman.lowlevel.policy import pin_lowlevel_policy
 
             self.lowlevel_policy = pin_lowlevel_policy(self.workdir / "lowlevel")
         self.env = PushEnv(

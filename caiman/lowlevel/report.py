@@ -106,9 +106,9 @@ def write_lowlevel_report(
     nthread: int = 1,
 ) -> Path:
     """The report of `lowlevel-<robot>@alias` in `out`; returns out/README.md."""
+    from caiman.lowlevel.policy import registered_spec
     from caiman.lowlevel.train import resolve_lowlevel
     from caiman.report.figures import save
-    from caiman.sim.go2_lowlevel import registered_spec
     from caiman.track.registry import model_version
 
     version, policy = resolve_lowlevel(robot, alias)

@@ -57,7 +57,8 @@ def make_lowlevel(task: TaskSpec, model: mujoco.MjModel, policy_file: Path | Non
     if task.robot == "planar":
         return PlanarLowLevel(task, model)
     if task.robot == "go2":
-        from caiman.sim.go2_lowlevel import Go2LowLevel, load_lowlevel_policy, load_pinned_policy
+        from caiman.lowlevel.policy import load_lowlevel_policy, load_pinned_policy
+        from caiman.sim.go2_lowlevel import Go2LowLevel
 
         if policy_file is not None:
             policy, spec, source = load_pinned_policy(policy_file)

@@ -14,37 +14,25 @@ A Go2 that falls (the LL spec's termination: trunk on the ground, tilt or base h
 every LL step as the LL env does) is reported in Advance.fell; the env treats it as unstable and
 resets it.
 
-The policy comes from `load_lowlevel_policy`: the TorchScript file named by CAIMAN_LOWLEVEL_POLICY,
-else the newest version of `lowlevel-go2` in the MLflow registry; a training run pins the one it
-started with (`pin_lowlevel_policy`, a copy in its workdir) and resumes on it. The LowLevelSpec it was trained
-with (gains, action scale, nominal pose, timing, termination) is its run's spec.json (beside the
-file, as `caiman lowlevel train` leaves it, or the registered run's artifact), else the built-in
-registry/lowlevel/go2.yaml.
+The policy and its LowLevelSpec come from caiman.lowlevel.policy (CAIMAN_LOWLEVEL_POLICY, the
+registry, or the copy a training run pinned).
 """
 
 from __future__ import annotations
-
-import json
-import os
-import warnings
-from pathlib import Path
 
 import mujoco
 import numpy as np
 import torch
 from mujoco import batch as mjbatch
-from pydantic import ValidationError
 
-from caiman.errors import SpecError, from_validation_error
+from caiman.errors import SpecError
 from caiman.lowlevel import env as llenv
 from caiman.lowlevel.spec import LowLevelSpec, load_lowlevel
 from caiman.sim import go2
 from caiman.sim.lowlevel import Advance, LowLevel
 from caiman.spec import TaskSpec
 
-POLICY_ENV = "CAIMAN_LOWLEVEL_POLICY"
 ROOT_JOINT = "robot_root"
-TRAIN_HINT = "`caiman lowlevel train --robot go2` trains and registers one"
 
 
 class Go2LowLevel(LowLevel):
@@ -203,118 +191,3 @@ class Go2LowLevel(LowLevel):
             trunk = (sub[:, :, self._trunk_col] > 0).any(axis=1)
             fell |= llenv.falls(self.spec.termination, rot, self._qpos[:, self._q.start + 2], trunk)
         return Advance(samples=self._samples, failed=failed, fell=fell & ~failed)
-
-
-# --------------------------------------------------------------------------- the policy
-
-
-PINNED_POLICY = "policy.pt"
-PINNED_SPEC = "spec.json"
-PINNED_SOURCE = "source.txt"
-
-
-def pin_lowlevel_policy(folder: Path) -> Path:
-    """The LL policy a run keeps for its whole life: `folder/policy.pt` (with its spec.json and a
-    source.txt saying where it came from). The first call copies the one `load_lowlevel_policy` finds
-    there; later calls (a resumed run) return the copy, so a newer registered version or another
-    CAIMAN_LOWLEVEL_POLICY never changes a run halfway."""
-    pinned = folder / PINNED_POLICY
-    if pinned.is_file():
-        return pinned
-    policy, spec, source = load_lowlevel_policy()
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / PINNED_SPEC).write_text(spec.model_dump_json(indent=2))
-    (folder / PINNED_SOURCE).write_text(source + "\n")
-    tmp = folder / (PINNED_POLICY + ".tmp")
-    torch.jit.save(policy, str(tmp))
-    os.replace(tmp, pinned)  # last: a run killed while pinning pins again
-    return pinned
-
-
-def load_pinned_policy(file: Path) -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
-    """(policy, spec, source) of a file `pin_lowlevel_policy` wrote."""
-    note = file.with_name(PINNED_SOURCE)
-    origin = note.read_text().strip() if note.is_file() else "unknown"
-    return _load(file, str(file)), spec_beside(file), f"{origin} (pinned at {file})"
-
-
-def load_lowlevel_policy() -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
-    """(policy, the LowLevelSpec it was trained with, where it came from); see the module docstring.
-
-    A missing or unloadable policy is one SpecError line that names the command that trains one.
-    """
-    path = os.environ.get(POLICY_ENV)
-    if path:
-        file = Path(path)
-        if not file.is_file():
-            raise SpecError(
-                POLICY_ENV, f"{path}: no such file (a TorchScript low-level policy); {TRAIN_HINT}"
-            )
-        return _load(file, str(file)), spec_beside(file), str(file)
-    from caiman.lowlevel.train import resolve_lowlevel
-
-    try:
-        version, file = resolve_lowlevel("go2", "latest")
-    except SpecError as err:
-        raise SpecError(
-            "robot go2", f"no low-level policy: {POLICY_ENV} is not set and {err.message}"
-        ) from None
-    source = f"lowlevel-go2 version {version}"
-    return _load(file, source), registered_spec("lowlevel-go2", version, file), source
-
-
-def _load(file: Path, source: str) -> torch.jit.ScriptModule:
-    try:
-        policy = torch.jit.load(str(file), map_location="cpu")
-        with torch.inference_mode():
-            out = policy(torch.zeros(2, llenv.POLICY_DIM))
-    except Exception as err:
-        msg = f"{file}: not a TorchScript low-level policy ({type(err).__name__}); {TRAIN_HINT}"
-        raise SpecError(source, msg) from None
-    if tuple(out.shape) != (2, 12):
-        raise SpecError(
-            source,
-            f"{file}: maps (N, {llenv.POLICY_DIM}) observations to {tuple(out.shape[1:])}, not (N, 12)",
-        )
-    return policy
-
-
-def _read_spec(file: Path) -> LowLevelSpec:
-    try:
-        return LowLevelSpec.model_validate(json.loads(file.read_text()))
-    except ValidationError as err:
-        raise from_validation_error(str(file), err) from None
-    except ValueError as err:
-        raise SpecError(str(file), f"not a low-level spec ({err})") from None
-
-
-def spec_beside(policy: Path, robot: str = "go2") -> LowLevelSpec:
-    """The spec.json that `caiman lowlevel train` writes beside policy.pt, else the built-in spec."""
-    file = policy.with_name("spec.json")
-    return _read_spec(file) if file.is_file() else load_lowlevel(robot)
-
-
-def registered_spec(name: str, version: str, policy: Path) -> LowLevelSpec:
-    """The spec.json of a registered LL version's run, else the built-in spec (with a warning)."""
-    import mlflow
-
-    from caiman.track.registry import model_version
-    from caiman.track.store import tracking_uri
-
-    robot = name.removeprefix("lowlevel-")
-    try:
-        mv = model_version(name, version)
-        local = mlflow.artifacts.download_artifacts(
-            run_id=mv.run_id,
-            artifact_path="spec.json",
-            dst_path=str(policy.parent),
-            tracking_uri=tracking_uri(),
-        )
-    except Exception as err:  # noqa: BLE001 - any store failure: fall back, but say so
-        warnings.warn(
-            f"{name} version {version}: no spec.json in its run ({type(err).__name__}); "
-            f"assuming the built-in registry/lowlevel/{robot}.yaml",
-            stacklevel=3,
-        )
-        return load_lowlevel(robot)
-    return _read_spec(Path(local))
