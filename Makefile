@@ -40,6 +40,7 @@ ui: install
 bench: install
 	$(BIN)/caiman bench env
 	$(BIN)/caiman bench cai
+	CAIMAN_LOWLEVEL_POLICY=$${CAIMAN_LOWLEVEL_POLICY:-reports/lowlevel-go2/policy.pt} $(BIN)/caiman bench robot
 
 lint: install
 	$(BIN)/ruff check .

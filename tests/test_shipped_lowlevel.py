@@ -1,0 +1,44 @@
+"""The Go2 LL policy committed in reports/lowlevel-go2/: it meets the tracking targets, and the HL
+env walks the Go2 with it well enough for the scripted pusher to push boxes to their targets."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from caiman.catalog import Catalog
+from caiman.lowlevel.evaluate import evaluate_lowlevel
+from caiman.lowlevel.policy import POLICY_ENV, spec_beside
+from caiman.lowlevel.report import TARGETS
+from caiman.sim.evaluate import evaluate
+from caiman.sim.scripted import ScriptedPusher
+
+SHIPPED = Path(__file__).parents[1] / "reports" / "lowlevel-go2" / "policy.pt"
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+def test_the_shipped_policy_tracks_commands_without_falling() -> None:
+    assert SHIPPED.is_file(), f"{SHIPPED}: run `caiman lowlevel report --robot go2` after training"
+    spec = spec_beside(SHIPPED)
+    ev = evaluate_lowlevel(SHIPPED, spec, episodes=32, seconds=6.0, seed=7, nthread=1)
+    for axis in ("vx", "vy", "wz"):
+        assert ev.rms[axis] <= TARGETS[axis], (axis, ev.rms)
+        assert ev.rms[axis] < 0.5 * ev.command_rms[axis]  # far better than standing still
+    assert ev.fall_rate * ev.episodes <= 1  # at most one of 32 episodes; the target is 1% over 20 s
+
+
+def test_the_scripted_pusher_pushes_with_the_go2(monkeypatch) -> None:
+    monkeypatch.setenv(POLICY_ENV, str(SHIPPED))
+    task = Catalog().task("single_object").model_copy(update={"robot": "go2"})
+    pushed = evaluate(task, ScriptedPusher(task), episodes=16, num_envs=16, seed=0, nthread=1)
+
+    def still(obs):
+        return torch.zeros(obs["policy"].shape[0], 3)
+
+    idle = evaluate(task, still, episodes=16, num_envs=16, seed=0, nthread=1)
+    assert idle.success_rate == 0.0 and pushed.unstable_episodes == 0
+    assert pushed.success_rate >= 0.25, pushed.success_rate
+    assert pushed.final_distances.mean() < 0.5 * idle.final_distances.mean()
