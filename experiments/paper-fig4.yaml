@@ -1,4 +1,6 @@
 # Paper Fig. 4: success rate of every method on the three pushing tasks, 3 seeds each.
+# Budget: the `paper` profile (registry/profiles/paper.yaml): the paper's iterations and evaluation
+# schedule, 128 envs chosen for a 2-core machine (why: that file). Run: `caiman sweep paper-fig4` (resumable).
 description: Fig. 4 - six methods on single_object, single_wall and multi_wall, 3 seeds (54 runs).
 seeds: [0, 1, 2]
 groups:

@@ -1,6 +1,8 @@
 # Paper Fig. 8: the random-target wall task learnt with a residual trained from scratch against one
 # initialised from the registered single_wall residual (residual-single_wall@latest) and fine-tuned.
 # The pretrained runs need that model: run paper-fig4 (or smoke) first, or `caiman transfer`.
+# Budget: the `paper` profile (registry/profiles/paper.yaml): the paper's iterations and evaluation
+# schedule, 128 envs chosen for a 2-core machine (why: that file). Run: `caiman sweep paper-transfer` (resumable).
 description: Fig. 8 - CAIMAN on single_wall_random_target, from scratch vs. pretrained residual, 3 seeds.
 seeds: [0, 1, 2]
 groups:

@@ -15,7 +15,7 @@ from scipy import stats as sps
 from caiman.report import build_report, read_histories
 from caiman.report.figures import NO_RUNS_TEXT
 
-from .test_report_helpers import specs, use_registry, use_store, write_run
+from .test_report_helpers import PHASE_SECONDS, specs, use_registry, use_store, write_run
 
 CSVS = ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv")
 
@@ -207,6 +207,32 @@ def test_readme_embeds_figures_command_and_hashes(tiny) -> None:
     assert "caiman report report-tiny --profile tiny --out" in readme
     for spec in specs("report-tiny"):
         assert f"`{spec.hash}`" in readme
+
+
+def test_compute_time_and_budget(tiny, tmp_path) -> None:
+    """Each run's compute time (the sum of its timed phases) is exported and shown per run and in
+    total; the README states the budget per task and the sweep command."""
+    root, _ = tiny
+    h = read_histories(root / "report" / "histories.csv").drop_duplicates("hash").set_index("hash")
+    per_eval = sum(PHASE_SECONDS.values())
+    for spec in specs("report-tiny"):
+        key = (spec.task.name, spec.variant)
+        if spec.seed in CURVES.get(key, {}):
+            assert h.loc[spec.hash, "train_s"] == per_eval * len(CURVES[key][spec.seed])
+    readme = (root / "report" / "README.md").read_text()
+    assert "Profile `tiny`: Four iterations, evaluations every two." in readme
+    assert "| single_wall | 4 | 128 | 10 | 2 | 800 | 0.2 / 0.01 |" in readme
+    assert "`caiman sweep report-tiny --profile tiny`" in readme
+    finished = [len(c) for curves in CURVES.values() for c in curves.values()]
+    assert (
+        f"Compute: {per_eval * sum(finished) / 3600:.1f} h summed over {len(finished)} finished runs"
+        in readme
+    )
+    assert f"| FINISHED | {per_eval * 3 / 60:.1f} |" in readme
+    # an export written before train_s existed still reads (its compute time unknown)
+    old = read_csv(root / "report" / "histories.csv").drop(columns=["train_s"])
+    old.to_csv(tmp_path / "old.csv", index=False)
+    assert read_histories(tmp_path / "old.csv")["train_s"].isna().all()
 
 
 def test_other_profiles_runs_are_ignored_with_a_note(tmp_path, monkeypatch) -> None:

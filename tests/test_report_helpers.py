@@ -22,10 +22,16 @@ groups:
     methods: [heuristics, caiman]
 profiles:
   tiny:
+    description: Four iterations, evaluations every two.
     iterations: 4
     set:
       train.eval_interval: 2
 """
+
+
+# Timed phases logged at every evaluated step of a synthetic run: its compute time is their sum
+# times the number of evaluations (the report's train_s).
+PHASE_SECONDS = {"perf/collect_s": 30.0, "perf/learn_s": 12.0, "perf/dynamics_s": 3.0, "perf/eval_s": 15.0}
 
 
 @functools.cache
@@ -102,6 +108,7 @@ def write_run(
             Metric("eval/success_rate", float(value), 1000 + i, step),
             Metric("eval/final_distance", 1.0 - float(value), 1000 + i, step),
             Metric("progress/iteration", float(step), 1000 + i, step),
+            *(Metric(key, seconds, 1000 + i, step) for key, seconds in PHASE_SECONDS.items()),
         ]
     if progress is not None:
         metrics.append(Metric("progress/iteration", float(progress), 5000, progress))

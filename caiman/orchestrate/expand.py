@@ -83,6 +83,7 @@ def resolve_profile(
             update={
                 "seeds": own.seeds if own.seeds is not None else merged.seeds,
                 "iterations": own.iterations if own.iterations is not None else merged.iterations,
+                "description": own.description or merged.description,
             }
         )
     return layers, merged

@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from caiman.catalog import Catalog
-from caiman.orchestrate.expand import expand
+from caiman.orchestrate.expand import expand, resolve_profile
 from caiman.report.export import HISTORY_COLUMNS, read_histories, write_histories
 from caiman.report.style import variant_label
 from caiman.spec import RunSpec
@@ -47,6 +47,7 @@ class Collected:
     ignored: pd.DataFrame  # RUN_TABLE_COLUMNS: runs in the source whose hash is not expected
     source: str
     description: str = ""
+    profile_description: str = ""
 
     @property
     def finished(self) -> pd.DataFrame:
@@ -124,6 +125,22 @@ def store_curve(run_id: str) -> pd.DataFrame:
     return curve[CURVE_COLUMNS]
 
 
+TIMED_PHASES = ("perf/collect_s", "perf/learn_s", "perf/dynamics_s", "perf/eval_s")
+
+
+def store_train_seconds(run_id: str) -> float:
+    """A run's compute time (s): the sum of its timed phases over every logged iteration (rollouts
+    with CAI, PPO updates, dynamics updates, evaluations). Unlike the MLflow run's start-to-end span
+    it leaves out time between interruption and resume; a process stopped (SIGSTOP) inside a phase
+    still counts."""
+    from caiman.track.query import metric_history
+
+    total = 0.0
+    for key in TIMED_PHASES:
+        total += float(metric_history(run_id, key).drop_duplicates("step", keep="last")["value"].sum())
+    return total
+
+
 def export_runs(frame: pd.DataFrame, experiment: str) -> tuple[pd.DataFrame, dict[str, pd.DataFrame]]:
     """The run table and the per-hash curves held in an exported histories frame."""
     rows = frame[frame["experiment"] == experiment]
@@ -134,6 +151,12 @@ def export_runs(frame: pd.DataFrame, experiment: str) -> tuple[pd.DataFrame, dic
     return runs.reset_index(drop=True), curves
 
 
+def export_train_seconds(frame: pd.DataFrame, experiment: str) -> dict[str, float]:
+    """The per-hash compute time held in an exported histories frame."""
+    rows = frame[frame["experiment"] == experiment].drop_duplicates("hash")
+    return dict(zip(rows["hash"], rows["train_s"].astype(float), strict=True))
+
+
 # --------------------------------------------------------------------------- collect
 
 
@@ -142,12 +165,15 @@ def collect(experiment: str, profile: str | None = None, source: str | Path = "m
     catalog = Catalog.from_env()
     exp = catalog.experiment(experiment)
     exported: dict[str, pd.DataFrame] | None = None
+    seconds: dict[str, float] = {}
     if isinstance(source, str) and source == "mlflow":
         from caiman.track.store import tracking_uri
 
         table, where = store_runs(exp.name), f"MLflow store {tracking_uri()}"
     else:
-        table, exported = export_runs(read_histories(Path(source)), exp.name)
+        frame = read_histories(Path(source))
+        table, exported = export_runs(frame, exp.name)
+        seconds = export_train_seconds(frame, exp.name)
         where = f"exported histories {source}"
     profile = profile or choose_profile(exp.default_profile, table["profile"])
     specs = expand(catalog, experiment, profile)
@@ -167,15 +193,29 @@ def collect(experiment: str, profile: str | None = None, source: str | Path = "m
     for row in expected[expected["status"] != MISSING].itertuples(index=False):
         if exported is not None:
             curve = exported.get(row.hash, pd.DataFrame(columns=CURVE_COLUMNS))
+            train_s = seconds.get(row.hash, float("nan"))
         else:
             curve = store_curve(by_hash["run_id"][row.hash])
-        parts.append(_history_rows(exp.name, profile, row, curve))
+            train_s = store_train_seconds(by_hash["run_id"][row.hash])
+        parts.append(_history_rows(exp.name, profile, row, curve, train_s))
     histories = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=HISTORY_COLUMNS)
     histories = _typed(histories)
-    return Collected(exp.name, profile, specs, expected, histories, ignored, where, exp.description)
+    return Collected(
+        exp.name,
+        profile,
+        specs,
+        expected,
+        histories,
+        ignored,
+        where,
+        exp.description,
+        resolve_profile(catalog, exp, profile, catalog.source("experiments", experiment))[1].description,
+    )
 
 
-def _history_rows(experiment: str, profile: str, run, curve: pd.DataFrame) -> pd.DataFrame:
+def _history_rows(
+    experiment: str, profile: str, run, curve: pd.DataFrame, train_s: float = float("nan")
+) -> pd.DataFrame:
     """Tidy rows of one run; a run without evaluations gets one row with empty iteration/success."""
     curve = curve.sort_values("iteration", kind="stable").reset_index(drop=True)
     if curve.empty:
@@ -193,6 +233,7 @@ def _history_rows(experiment: str, profile: str, run, curve: pd.DataFrame) -> pd
         "hash": run.hash,
         "status": run.status,
         "progress": run.progress,
+        "train_s": train_s,
     }
     out = pd.DataFrame({k: [v] * len(curve) for k, v in meta.items()})
     for col in CURVE_COLUMNS:
@@ -205,7 +246,7 @@ def _typed(frame: pd.DataFrame) -> pd.DataFrame:
     frame = frame.copy()
     for col in ("seed", "progress", "iteration"):
         frame[col] = pd.array([pd.NA if pd.isna(v) else int(v) for v in frame[col]], dtype="Int64")
-    for col in ("success", "final_distance"):
+    for col in ("success", "final_distance", "train_s"):
         frame[col] = pd.to_numeric(frame[col], errors="coerce").astype(float)
     return frame.reset_index(drop=True)
 

@@ -1,7 +1,8 @@
 """The tidy eval histories as CSV: written by every report, read back to rebuild it without MLflow.
 
 One row per (run, evaluated iteration); a run with no evaluation yet has one row with empty
-iteration/success. Floats are written as Python's shortest round-trip repr, so reading the file back
+iteration/success. `train_s` is the run's compute time (its timed training phases and evaluations,
+caiman.report.data.store_train_seconds), repeated on each of its rows. Floats are written as Python's shortest round-trip repr, so reading the file back
 gives the same numbers and rewriting it gives the same bytes.
 """
 
@@ -26,9 +27,11 @@ HISTORY_COLUMNS = [
     "iteration",
     "success",
     "final_distance",
+    "train_s",
 ]
 INT_COLUMNS = ("seed", "progress", "iteration")
-FLOAT_COLUMNS = ("success", "final_distance")
+FLOAT_COLUMNS = ("success", "final_distance", "train_s")
+OPTIONAL_COLUMNS = ("train_s",)  # absent from exports written before it existed
 
 
 def _int_text(value: object) -> str:
@@ -68,6 +71,9 @@ def write_histories(frame: pd.DataFrame, path: Path) -> Path:
 def read_histories(path: Path) -> pd.DataFrame:
     """Read a histories CSV written by `write_histories` (every column as text first: hashes stay hex)."""
     raw = pd.read_csv(path, dtype=str, keep_default_na=False)
+    for col in OPTIONAL_COLUMNS:
+        if col not in raw.columns:
+            raw[col] = ""
     missing = [c for c in HISTORY_COLUMNS if c not in raw.columns]
     if missing:
         raise ValueError(f"{path}: not a caiman histories CSV (missing columns: {', '.join(missing)})")

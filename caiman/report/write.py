@@ -185,6 +185,7 @@ def readme_markdown(
         lines += [collected.description, ""]
     lines += ["Produced by:", "", "```", command, "```", ""]
     lines += [f"Profile `{collected.profile}`; {run_counts(collected)}; source: {collected.source}.", ""]
+    lines += budget_lines(collected)
     if not (collected.expected["status"] != "missing").any():
         lines += ["**No runs of this experiment were found**: the figures are empty.", ""]
     for title, path in figures.items():
@@ -201,11 +202,71 @@ def readme_markdown(
         lines += [f"![{task}]({path})" for task, path in task_pictures.items()]
         lines.append("")
     lines += ["## Runs", ""]
+    seconds = run_seconds(collected)
+    done = [seconds[r.hash] for r in collected.expected.itertuples(index=False) if r.status == FINISHED]
+    done = [x for x in done if math.isfinite(x)]
+    if done:
+        lines += [
+            f"Compute: {sum(done) / 3600:.1f} h summed over {len(done)} finished runs (each run's timed "
+            "rollouts, updates and evaluations; runs share the machine's cores, so the wall time of a "
+            "sweep with W workers is roughly this divided by W).",
+            "",
+        ]
     rows = [
-        [r.task, r.label, str(r.seed), f"`{r.hash}`", r.status]
+        [r.task, r.label, str(r.seed), f"`{r.hash}`", r.status, _minutes(seconds.get(r.hash, math.nan))]
         for r in collected.expected.itertuples(index=False)
     ]
-    lines += _md_table(["task", "method", "seed", "spec hash", "status"], rows)
+    lines += _md_table(["task", "method", "seed", "spec hash", "status", "compute (min)"], rows)
     if notes:
         lines += ["", "## Notes", "", *[f"- {n}" for n in notes]]
     return "\n".join(lines) + "\n"
+
+
+def run_seconds(collected: Collected) -> dict[str, float]:
+    """Compute time (s) per run hash, from the histories' train_s (NaN where unknown)."""
+    rows = collected.histories.drop_duplicates("hash")
+    return dict(zip(rows["hash"], rows["train_s"].astype(float), strict=True))
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60:.1f}" if math.isfinite(seconds) else ""
+
+
+def budget_lines(collected: Collected) -> list[str]:
+    """The budget the runs were trained with (per task) and how they were made."""
+    sweep = f"caiman sweep {collected.experiment} --profile {collected.profile}"
+    lines = ["## Budget", ""]
+    if collected.profile_description:
+        lines += [f"Profile `{collected.profile}`: {collected.profile_description}", ""]
+    head = [
+        "task",
+        "iterations",
+        "envs",
+        "HL steps / iteration",
+        "eval every",
+        "eval episodes",
+        "HL / physics dt (s)",
+    ]
+    rows, seen = [], set()
+    for spec in collected.specs:
+        t, tr = spec.task, spec.train
+        row = [
+            t.name,
+            str(tr.iterations),
+            str(tr.num_envs),
+            str(tr.steps_per_iteration),
+            str(tr.eval_interval),
+            str(tr.eval_episodes),
+            f"{t.hl_dt:g} / {t.physics_dt:g}",
+        ]
+        if tuple(row) not in seen:
+            seen.add(tuple(row))
+            rows.append(row)
+    lines += _md_table(head, rows)
+    lines += [
+        "",
+        f"The runs come from `{sweep}` (with any `--workers`; rerunning it resumes unfinished runs "
+        "and skips finished ones).",
+        "",
+    ]
+    return lines
