@@ -129,6 +129,19 @@ def test_parallel_sweep_records_every_run(store) -> None:
     assert any(b_start < a_end for (_, a_end), (b_start, _) in zip(spans, spans[1:], strict=False))
 
 
+def test_off_a_terminal_each_status_change_is_one_line(store) -> None:
+    """A sweep whose output goes to a file (nohup) logs every run's start and end as it happens."""
+    import re
+
+    lines = store.first.out.splitlines()
+    for spec in store.specs:
+        mine = [ln for ln in lines if f"{spec.run_name} [{spec.hash}]" in ln]
+        pattern = r"\d{4}-\d\d-\d\d \d\d:\d\d:\d\d .+ (\w+) at (\d+)/(\d+)"
+        parsed = [re.match(pattern, ln).groups() for ln in mine]
+        assert [p[0] for p in parsed][-2:] == ["RUNNING", "FINISHED"], mine
+        assert parsed[-1][1] == parsed[-1][2] == str(spec.train.iterations)
+
+
 def test_second_invocation_runs_nothing(store) -> None:
     assert store.second.code == 0, store.second.err
     assert "4 runs: 4 skipped" in store.second.out

@@ -1,4 +1,8 @@
-"""The sweep's live view: a run table (run, status, iteration, last success, ETA) and a total bar."""
+"""The sweep's live view: a run table (run, status, iteration, last success, ETA) and a total bar.
+
+Off a terminal (a sweep under nohup, its output in a log file) rich draws only the final table, so
+each change of a run's status is also written as one timestamped line, flushed at once.
+"""
 
 from __future__ import annotations
 
@@ -28,6 +32,7 @@ class LiveTable:
         self.job = self.progress.add_task("total", total=self.total)
         self.live = Live(console=console, refresh_per_second=2, transient=False)
         self._last = 0.0
+        self._status: dict[str, str] = {}
 
     def __enter__(self) -> LiveTable:
         self.live.__enter__()
@@ -38,7 +43,25 @@ class LiveTable:
         if not self.console.is_terminal:
             self.console.line()  # rich leaves a non-terminal's last line open
 
+    def _log_changes(self, states) -> None:
+        for st in states:
+            if self._status.get(st.spec.hash) == st.status:
+                continue
+            self._status[st.spec.hash] = st.status
+            success = "" if st.last_success is None else f", last success {st.last_success:.3f}"
+            stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+            self.console.print(
+                f"{stamp} {st.spec.run_name} [{st.spec.hash}] {st.status} at "
+                f"{st.iteration}/{st.spec.train.iterations}{success}",
+                markup=False,  # "[hash]" is not a style
+                highlight=False,
+                soft_wrap=True,
+            )
+        self.console.file.flush()
+
     def update(self, states, force: bool = False) -> None:
+        if not self.console.is_terminal:
+            self._log_changes(states)
         now = time.time()
         if not force and now - self._last < 0.5:
             return
