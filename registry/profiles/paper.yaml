@@ -12,9 +12,7 @@
 # contact is stable there, coarser steps were not measured) and the 800 eval episodes (success
 # estimates within +-3.5 points; cutting them to 200 would save ~9% of a run, not worth the noise).
 description: >-
-  The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics; 128 envs
-  instead of the paper's GPU thousands, so that the three paper experiments (126k iterations) fit
-  about 8-12 h of a 2-core machine, a budget at which CAIMAN learns single_object (reasons:
-  registry/profiles/paper.yaml).
+  The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics with 128 envs,
+  chosen for a 2-core machine: the three paper experiments in about 8-12 h (why: this file).
 set:
   train.num_envs: 128
