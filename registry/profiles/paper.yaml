@@ -13,6 +13,6 @@
 # estimates within +-3.5 points; cutting them to 200 would save ~9% of a run, not worth the noise).
 description: >-
   The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics with 128 envs,
-  chosen for a 2-core machine: the three paper experiments in about 8-12 h (why: this file).
+  chosen for a 2-core machine: the three paper experiments in about 8-12 h (why: registry/profiles/paper.yaml).
 set:
   train.num_envs: 128
