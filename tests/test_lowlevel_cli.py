@@ -60,8 +60,9 @@ def test_train_registers_the_policy_and_eval_reads_it(cli, tmp_path: Path, monke
     assert list(history["iteration"]) == [1, 2, 3] and "tracking/rms_vx" in history
     result = json.loads((rep / "eval.json").read_text())
     assert result["evaluation"]["episodes"] == 4 and result["training"]["iterations"] == 3
+    # history.csv keeps 6 significant digits, so its sum matches to ~5e-6 relative
     assert result["training"]["compute_s"] == pytest.approx(
-        (history["perf/collect_s"] + history["perf/learn_s"]).sum()
+        (history["perf/collect_s"] + history["perf/learn_s"]).sum(), rel=1e-5
     )
     readme = (rep / "README.md").read_text()
     assert "lowlevel-go2 version 1" in readme and f"{result['evaluation']['rms']['vx']:.3f}" in readme
