@@ -80,7 +80,7 @@ def record_cai_trace(run_id: str, out: Path, seed: int = 0) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     path = out / TRACE_FILE
     picks = np.linspace(1, len(frames) - 1, min(FRAMES, len(frames) - 1)).round().astype(int)
-    np.savez(
+    np.savez_compressed(
         path,
         cai=scaled,
         cai_raw=raw,
