@@ -507,14 +507,16 @@ def bench_robot_cmd(
     task: Annotated[str, typer.Option("--task")] = "single_object",
 ) -> None:
     """HL steps/s of a task with the Go2 (its LL policy at 50 Hz) and with the planar base; their ratio."""
+    import json
+
     from caiman.lowlevel.policy import load_lowlevel_policy
-    from caiman.sim.bench_robot import bench_robot, format_bench_robot, to_json
+    from caiman.sim.bench_robot import bench_robot, format_bench_robot
 
     counts = _int_list(num_envs, "--num-envs")
     spec = State.catalog().task(task)
     _, _, source = load_lowlevel_policy()  # a missing policy: one line naming `caiman lowlevel train`
     result = bench_robot(counts, spec)
-    typer.echo(to_json(result) if as_json else format_bench_robot(result, source))
+    typer.echo(json.dumps(result, sort_keys=True) if as_json else format_bench_robot(result, source))
 
 
 @bench_app.command("cai")

@@ -241,8 +241,7 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
 def nominal_targets(control: ControlSpec, model: mujoco.MjModel) -> np.ndarray:
     """(12,) PD targets of a zero action: go2.holding_ctrl of the standalone `model` ('holding') or the
     bare standing angles ('standing')."""
-    holding = go2.holding_ctrl(model)
-    return holding if control.nominal == "holding" else go2.standing_joints()
+    return go2.holding_ctrl(model) if control.nominal == "holding" else go2.standing_joints()
 
 
 def zero_nonfinite(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -44,6 +44,7 @@ class LiveTable:
             self.console.line()  # rich leaves a non-terminal's last line open
 
     def _log_changes(self, states) -> None:
+        wrote = False
         for st in states:
             if self._status.get(st.spec.hash) == st.status:
                 continue
@@ -57,7 +58,9 @@ class LiveTable:
                 highlight=False,
                 soft_wrap=True,
             )
-        self.console.file.flush()
+            wrote = True
+        if wrote:
+            self.console.file.flush()
 
     def update(self, states, force: bool = False) -> None:
         if not self.console.is_terminal:

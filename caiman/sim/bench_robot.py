@@ -8,7 +8,6 @@ load from other processes hits both alike.
 
 from __future__ import annotations
 
-import json
 import os
 import statistics
 
@@ -82,7 +81,3 @@ def format_bench_robot(results: dict[str, dict[str, float]], source: str = "") -
     if source:
         lines.append(f"go2 low level: {source}")
     return "\n".join(lines)
-
-
-def to_json(results: dict[str, dict[str, float]]) -> str:
-    return json.dumps(results, sort_keys=True)

@@ -99,9 +99,8 @@ class PushEnv(VecEnv):
             "nthread": self.batch.nthread,
             "lowlevel": self.lowlevel.name,
         }
-        source = getattr(self.lowlevel, "source", "")
-        if source:
-            self.cfg["lowlevel_policy"] = source
+        if self.lowlevel.source:
+            self.cfg["lowlevel_policy"] = self.lowlevel.source
 
         m = self.model
         self._qpos = self.batch.bind("qpos")

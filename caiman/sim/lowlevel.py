@@ -34,6 +34,7 @@ class LowLevel(ABC):
     """The interface between the env and a low-level controller."""
 
     name: str = ""
+    source: str = ""  # where a learnt controller's policy came from ("" for none)
 
     def __init__(self, task: TaskSpec, model: mujoco.MjModel):
         self.task = task
