@@ -30,6 +30,18 @@ def test_evaluate_counts_episodes_and_is_deterministic() -> None:
     assert np.all((idle.final_distances > 2.2) & (idle.final_distances < 2.8))  # the box never moved
 
 
+def test_scripted_pusher_detours_the_wall() -> None:
+    """Pushing straight at the target jams the box on the wall; the detour subgoals get it round."""
+    task = Catalog().task("single_wall")
+    detour = evaluate(task, ScriptedPusher(task), episodes=32, num_envs=32, seed=0, nthread=1)
+    straight = ScriptedPusher(task.model_copy(update={"walls": []}))  # blind to the wall
+    jammed = evaluate(task, straight, episodes=32, num_envs=32, seed=0, nthread=1)
+    assert detour.success_rate >= 0.5
+    assert jammed.success_rate == 0.0 and np.all(jammed.final_distances > 1.0)
+    first = ScriptedPusher(task).subgoal(np.array([[1.5, 0.2]]), np.array([[4.5, 0.0]]))[0]
+    assert first[1] > 0.5 * task.walls[0].length  # sideways first, past the wall's nearer end
+
+
 def test_render_task_and_rollout(tmp_path) -> None:
     task = Catalog().task("single_wall")
     img = render_task(task, tmp_path / "scene.png", width=320, height=200)
