@@ -11,6 +11,9 @@
 # iteration counts (the figures' x-axes), the physics (dt 0.01, 20 substeps per HL step: the planar
 # contact is stable there, coarser steps were not measured) and the 800 eval episodes (success
 # estimates within +-3.5 points; cutting them to 200 would save ~9% of a run, not worth the noise).
+# Measured since (session 4): at 128 envs no method succeeds on single_wall, and a 512-env CAIMAN run
+# (38 min on one core) does not either, while a scripted detour solves the layout in 75% of episodes.
+# The wall tasks may need the paper's GPU-scale env counts; reports/README.md has the numbers.
 description: >-
   The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics with 128 envs,
   chosen for a 2-core machine: the three paper experiments in about 8-12 h (why: registry/profiles/paper.yaml).
