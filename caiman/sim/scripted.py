@@ -25,7 +25,8 @@ class ScriptedPusher:
         self.speed = speed
         self.gain = gain
         self.contact_gap = scene.pushing_half_length(task) + 0.5 * task.object.size[0]
-        self.clearance = scene.ROBOT.radius + scene.object_radius(task.object) + 0.1
+        self.object_clearance = scene.object_radius(task.object) + 0.1  # object centre to wall end
+        self.clearance = scene.ROBOT.radius + self.object_clearance  # robot centre to object centre
         lim = task.command_limits
         self.limits = np.array([lim.vx, lim.vy, lim.wz])
         self.walls = sorted(task.walls, key=lambda w: w.x)
@@ -34,13 +35,12 @@ class ScriptedPusher:
                 raise ValueError(
                     f"the scripted pusher detours only walls across the x axis (yaw +-pi/2), not yaw {w.yaw}"
                 )
-        self.object_clearance = scene.object_radius(task.object) + 0.1
 
     def subgoal(self, po: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Where to push each object next: a detour point of the first wall not yet passed, else the target.
 
-        The subgoals lie 0.15 m (sideways) and 0.35 m (past the wall) beyond the thresholds that
-        switch to the next one, so the object crosses each threshold before it reaches its subgoal.
+        Each subgoal lies beyond the threshold that switches to the next one (0.15 m sideways, to
+        x = wall + 0.9 m past it), so the object crosses the threshold before it reaches the subgoal.
         """
         goal = target.copy()
         todo = np.ones(len(po), bool)
