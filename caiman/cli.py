@@ -294,7 +294,14 @@ def transfer(
     seeds: Annotated[
         str | None, typer.Option("--seeds", help="comma-separated seeds (default: the profile's)")
     ] = None,
-    alias: Annotated[str, typer.Option("--alias", help="model alias: latest or seed<k>")] = "latest",
+    alias: Annotated[
+        str | None,
+        typer.Option(
+            "--alias",
+            help="model version: latest, seed<k> or run:<hash> (default: paper-transfer's pin for "
+            "single_wall, else latest)",
+        ),
+    ] = None,
     scratch: Annotated[bool, typer.Option("--scratch/--no-scratch", help="also train from scratch")] = True,
     workers: Annotated[int, typer.Option("--workers", "-w", min=1)] = 1,
     retries: Annotated[int, typer.Option("--retries", min=0)] = 1,
@@ -329,10 +336,11 @@ def transfer(
         if producers
         else f"`caiman run --task {source} --method caiman` trains and registers it"
     )
-    version, _ = resolve_residual(
-        source, alias, producer_hint=f"no CAIMAN run on {source} has finished; {hint}"
-    )
-    typer.echo(f"transfer {source} -> {target}: residual-{source} version {version} ({alias})")
+    for pinned in dict.fromkeys(s.residual_alias for s in specs if s.residual_from):
+        version, _ = resolve_residual(
+            source, pinned, producer_hint=f"no CAIMAN run on {source} has finished; {hint}"
+        )
+        typer.echo(f"transfer {source} -> {target}: residual-{source} version {version} ({pinned})")
     with LiveTable(console, specs) as live:
         result = run_local(specs, workers=workers, retries=retries, gifs=gifs, on_update=live.update)
         live.update(result.states, force=True)

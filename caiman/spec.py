@@ -327,7 +327,18 @@ class GroupSpec(Strict):
     residual_from: str | None = Field(
         default=None, description="initialise the residual from the registered model of this task"
     )
+    residual_run_in: str | None = Field(
+        default=None,
+        description="pin the residual to the version registered by this experiment's run of "
+        "residual_from with the same method, seed and profile (default: the newest version)",
+    )
     set: dict[str, Any] = Field(default_factory=dict, description="dotted overrides for this group")
+
+    @model_validator(mode="after")
+    def _pin_needs_source(self) -> GroupSpec:
+        if self.residual_run_in is not None and self.residual_from is None:
+            raise ValueError("residual_run_in needs residual_from")
+        return self
 
 
 class ExperimentSpec(Strict):
@@ -366,7 +377,11 @@ class RunSpec(Strict):
     method: MethodSpec
     train: TrainSpec
     residual_from: str | None = Field(default=None, description="source task of a pretrained residual")
-    residual_alias: str = Field(default="latest", description="registered-model alias to start from")
+    residual_alias: str = Field(
+        default="latest",
+        description="registered version to start from: latest, seed<k>, or run:<hash> (the version "
+        "that run registered)",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> RunSpec:

@@ -1,5 +1,5 @@
 # Paper Fig. 8: the random-target wall task learnt with a residual trained from scratch against one
-# initialised from the registered single_wall residual (residual-single_wall@latest) and fine-tuned.
+# initialised from a registered single_wall residual (residual-single_wall) and fine-tuned.
 # The pretrained runs need that model: run paper-fig4 (or smoke) first, or `caiman transfer`.
 # Budget: the `paper` profile (registry/profiles/paper.yaml): the paper's iterations and evaluation
 # schedule, 128 envs chosen for a 2-core machine (why: that file). Run: `caiman sweep paper-transfer` (resumable).
@@ -13,5 +13,8 @@ groups:
     methods: [caiman]
     variant: caiman-pretrained
     residual_from: single_wall
+    # Seed k starts from the residual of paper-fig4's single_wall CAIMAN run with seed k (same
+    # profile), not from whichever single_wall run registered last.
+    residual_run_in: paper-fig4
 iterations:
   single_wall_random_target: 1500

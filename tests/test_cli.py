@@ -71,6 +71,8 @@ def test_user_registry_adds_and_shadows(cli, user_registry: Path, monkeypatch) -
     assert res.code == 0 and "near_target" in res.out
 
 
+PINNED = "seeds: [0]\ngroups:\n  - {{tasks: [single_wall_random_target], methods: [caiman], {pin}}}\n"
+
 BAD_CASES = [
     (
         "malformed YAML",
@@ -141,6 +143,24 @@ BAD_CASES = [
         ["--profile", "unknown profile 'huge'", "known: paper, smoke"],
     ),
     ("unknown option", {}, ["show", "smoke", "--frobnicate"], ["No such option"]),
+    (
+        "residual pinned to an unknown experiment",
+        {"exp-pin.yaml": PINNED.format(pin="residual_from: single_wall, residual_run_in: paper-fig5")},
+        ["show", "exp-pin.yaml"],
+        ["exp-pin.yaml", "groups[0].residual_run_in", "unknown experiment 'paper-fig5'", "paper-fig4"],
+    ),
+    (
+        "residual pinned without a source task",
+        {"exp-pin.yaml": PINNED.format(pin="residual_run_in: paper-fig4")},
+        ["show", "exp-pin.yaml"],
+        ["exp-pin.yaml", "groups[0]", "residual_run_in needs residual_from"],
+    ),
+    (
+        "residual pinned to an experiment without the run",
+        {"exp-pin.yaml": PINNED.format(pin="residual_from: single_wall, residual_run_in: paper-cart")},
+        ["show", "exp-pin.yaml"],
+        ["exp-pin.yaml", "groups[0].residual_run_in", "paper-cart has no run single_wall/caiman/s0"],
+    ),
 ]
 
 

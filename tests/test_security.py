@@ -108,7 +108,7 @@ def test_a_model_version_outside_the_store_is_refused(cli, tmp_path: Path, monke
     c = MlflowClient(tracking_uri=uri, registry_uri=uri)
     c.create_registered_model("residual-single_wall")
     c.create_model_version("residual-single_wall", source=outside.as_uri())
-    res = cli("transfer", "--from", "single_wall", "--profile", "smoke")
+    res = cli("transfer", "--from", "single_wall", "--profile", "smoke", "--alias", "latest")
     assert res.code == 2, (res.out, res.err)
     assert len(res.err.strip().splitlines()) == 1 and "refusing to load it" in res.err
     exp = c.get_experiment_by_name("paper-transfer")
@@ -118,7 +118,7 @@ def test_a_model_version_outside_the_store_is_refused(cli, tmp_path: Path, monke
     exp_id = c.create_experiment("other", artifact_location=(tmp_path / "mlartifacts" / "other").as_uri())
     real = c.create_run(exp_id)
     c.create_model_version("residual-single_wall", source=outside.as_uri(), run_id=real.info.run_id)
-    res = cli("transfer", "--from", "single_wall", "--profile", "smoke")
+    res = cli("transfer", "--from", "single_wall", "--profile", "smoke", "--alias", "latest")
     assert res.code == 2 and "outside its run's artifacts" in res.err, res.err
 
 

@@ -183,7 +183,8 @@ def test_transfer_loads_the_registered_residual(store, tmp_path: Path, monkeypat
 
     catalog = Catalog([store.registry])
     source = {s.seed: s for s in store.specs if s.method.name == "caiman"}
-    for alias, seed in (("seed0", 0), ("seed1", 1), ("latest", None)):
+    pins = [(f"run:{source[k].hash}", k) for k in source]  # each seed's own version, newer ones or not
+    for alias, seed in (("seed0", 0), ("seed1", 1), ("latest", None), *pins):
         version, path = resolve_residual("single_object", alias)
         if seed is None:  # latest: the newest version, whichever seed finished last
             versions = {s: resolve_residual("single_object", f"seed{s}")[0] for s in source}

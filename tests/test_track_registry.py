@@ -29,12 +29,27 @@ def _all_runs() -> list:
     return c.search_runs(ids) if ids else []
 
 
+def _fig4_source(profile: str = "smoke", seed: int = 0) -> str:
+    """Hash of paper-fig4's single_wall CAIMAN run: the one paper-transfer's pretrained seed pins."""
+    runs = expand(Catalog.from_env(), "paper-fig4", profile)
+    return next(
+        r.hash for r in runs if (r.task.name, r.method.name, r.seed) == ("single_wall", "caiman", seed)
+    )
+
+
+def test_paper_transfer_pins_each_seed_to_its_fig4_residual(catalog: Catalog) -> None:
+    for spec in expand(catalog, PAPER_EXPERIMENT, "paper"):
+        expected = f"run:{_fig4_source('paper', spec.seed)}" if spec.residual_from else "latest"
+        assert spec.residual_alias == expected, spec.run_name
+    assert len({s.residual_alias for s in expand(catalog, PAPER_EXPERIMENT, "paper")}) == 4
+
+
 def test_transfer_without_a_registered_residual_exits_2(store) -> None:
     res = run_cli("transfer", "--from", "single_wall", "--profile", "smoke", "--no-gifs")
     assert res.code == 2
     lines = res.err.strip().splitlines()
     assert len(lines) == 1, res.err
-    assert lines[0].startswith("error: --from") and "residual-single_wall@latest" in lines[0]
+    assert lines[0].startswith("error: --from") and f"residual-single_wall@run:{_fig4_source()}" in lines[0]
     assert "caiman sweep smoke" in lines[0] and "Traceback" not in res.out + res.err
     assert _all_runs() == []
 
@@ -43,7 +58,7 @@ def test_execute_without_a_registered_residual_creates_no_run(store, catalog: Ca
     from caiman.orchestrate.execute import execute
 
     pretrained = next(s for s in expand(catalog, PAPER_EXPERIMENT, "smoke") if s.residual_from)
-    with pytest.raises(SpecError, match="residual-single_wall@latest"):
+    with pytest.raises(SpecError, match=f"residual-single_wall@run:{_fig4_source()}"):
         execute(pretrained, nthread=1, gifs=False)
     assert _all_runs() == []
 
@@ -55,7 +70,8 @@ def test_sweep_worker_reports_a_missing_residual(store, catalog: Catalog) -> Non
     pretrained = next(s for s in expand(catalog, PAPER_EXPERIMENT, "smoke") if s.residual_from)
     (state,) = run_local([pretrained], workers=1, retries=0, gifs=False).states
     assert state.status == "FAILED" and state.attempts == 1
-    assert state.error.startswith("SpecError: --from") and "residual-single_wall@latest" in state.error
+    assert state.error.startswith("SpecError: --from")
+    assert f"residual-single_wall@run:{_fig4_source()}" in state.error
     assert _all_runs() == []
 
 

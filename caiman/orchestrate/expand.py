@@ -123,6 +123,19 @@ def expand(
                             iterations=iterations,
                             variant=group.variant,
                             residual_from=group.residual_from,
+                            residual_alias=(
+                                pinned_alias(
+                                    catalog,
+                                    group.residual_run_in,
+                                    group.residual_from,
+                                    method,
+                                    seed,
+                                    profile,
+                                    f"{source}: groups[{gi}].residual_run_in",
+                                )
+                                if group.residual_run_in
+                                else "latest"
+                            ),
                         )
                     )
     seen: dict[str, RunSpec] = {}
@@ -133,6 +146,20 @@ def expand(
             )
         seen[run.hash] = run
     return runs
+
+
+def pinned_alias(
+    catalog: Catalog, experiment: str, task: str, method: str, seed: int, profile: str, where: str
+) -> str:
+    """`run:<hash>` of `experiment`'s run of task x method x seed under `profile`: the residual that
+    run registers, whatever else registered a version of the same model since."""
+    source = catalog.experiment(experiment)
+    if any(g.residual_run_in for g in source.groups):
+        raise SpecError(where, f"{experiment} pins residuals itself; name the experiment that trains them")
+    for run in expand(catalog, experiment, profile):
+        if (run.task.name, run.method.name, run.variant, run.seed) == (task, method, method, seed):
+            return f"run:{run.hash}"
+    raise SpecError(where, f"{experiment} has no run {task}/{method}/s{seed} under profile {profile!r}")
 
 
 def task_iterations(prof: ProfileSpec, task: str, fallback: dict[str, int] | None = None) -> int | None:
@@ -146,6 +173,7 @@ def task_iterations(prof: ProfileSpec, task: str, fallback: dict[str, int] | Non
 
 def _check_names(catalog: Catalog, exp: ExperimentSpec, source: str) -> None:
     tasks, methods = set(catalog.names("tasks")), set(catalog.names("methods"))
+    experiments = catalog.names("experiments")
     used_tasks: set[str] = set()
     for gi, group in enumerate(exp.groups):
         for ti, t in enumerate(group.tasks):
@@ -163,6 +191,12 @@ def _check_names(catalog: Catalog, exp: ExperimentSpec, source: str) -> None:
                     f"unknown method {m!r}; known: {', '.join(sorted(methods))}",
                     f"groups[{gi}].methods[{mi}]",
                 )
+        if group.residual_run_in is not None and group.residual_run_in not in experiments:
+            raise SpecError(
+                source,
+                f"unknown experiment {group.residual_run_in!r}; known: {', '.join(experiments)}",
+                f"groups[{gi}].residual_run_in",
+            )
         if group.residual_from is not None and group.residual_from not in tasks:
             raise SpecError(
                 source,

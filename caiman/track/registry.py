@@ -3,6 +3,8 @@ low-level policies as `lowlevel-<robot>`.
 
 Each finished CAIMAN run adds one version and the alias `seed<k>`. `latest` is MLflow's reserved
 alias for the newest version: `models:/residual-<task>@latest` resolves to it without being set.
+`run:<hash>` names the version registered by the run of that spec hash (its `caiman.hash` tag): an
+experiment that pins it gets the same residual whatever else registered a version since.
 """
 
 from __future__ import annotations
@@ -52,8 +54,10 @@ def resolve_version(name: str, alias: str, filename: str, hint: str, field: str)
         raise SpecError(field, f"no registered model {name}@{alias} ({uri} does not exist); {hint}")
     c = client()
     try:
-        if alias == "latest":
+        if alias == "latest" or alias.startswith("run:"):
             versions = retry_locked(c.search_model_versions)(f"name = '{name}'")
+            if alias != "latest":
+                versions = [v for v in versions if v.tags.get("caiman.hash") == alias[len("run:") :]]
             if not versions:
                 raise LookupError
             mv = max(versions, key=lambda v: int(v.version))

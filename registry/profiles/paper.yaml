@@ -14,6 +14,11 @@
 # Measured since (session 4): at 128 envs no method succeeds on single_wall, and a 512-env CAIMAN run
 # (38 min on one core) does not either, while a scripted detour solves the layout in 75% of episodes.
 # The wall tasks may need the paper's GPU-scale env counts; reports/README.md has the numbers.
+# Decision (session 5): the wall tasks keep 128 envs too. 4x the envs did not move single_wall off
+# zero, and the next step worth trying, Isaac-Lab-like 4096 envs, costs ~5 h per run on one core
+# (~240 core-hours, ~5 days of this machine, for the 42 wall and transfer runs). So the wall results
+# are measured at 128 envs, complete, and reports/README.md says that they do not test the paper's
+# wall claims at the paper's scale.
 description: >-
   The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics with 128 envs,
   chosen for a 2-core machine: the three paper experiments in about 8-12 h (why: registry/profiles/paper.yaml).
