@@ -298,8 +298,8 @@ def transfer(
         str | None,
         typer.Option(
             "--alias",
-            help="model version: latest, seed<k> or run:<hash> (default: paper-transfer's pin for "
-            "single_wall, else latest)",
+            help="model version: latest, seed<k> or run:<hash> (default: for single_wall -> "
+            "single_wall_random_target paper-transfer's pin, else latest)",
         ),
     ] = None,
     scratch: Annotated[bool, typer.Option("--scratch/--no-scratch", help="also train from scratch")] = True,
@@ -311,7 +311,7 @@ def transfer(
     """Train CAIMAN on TARGET with the residual initialised from `residual-<from>` (and from scratch)."""
     from caiman.orchestrate.live import LiveTable
     from caiman.orchestrate.sweep import run_local
-    from caiman.orchestrate.transfer import transfer_specs
+    from caiman.orchestrate.transfer import residual_hint, transfer_specs
     from caiman.track.registry import resolve_residual
     from caiman.track.store import check_reachable
 
@@ -325,22 +325,12 @@ def transfer(
         State.catalog(), source, target, profile, seed_list, alias, scratch, parse_set_args(set_ or [])
     )
     check_reachable()
-    cat = State.catalog()
-    producers = [
-        name
-        for name in cat.names("experiments")
-        if any(source in g.tasks and "caiman" in g.methods for g in cat.experiment(name).groups)
-    ]
-    hint = (
-        " or ".join(f"`caiman sweep {p}`" for p in producers) + " trains and registers it"
-        if producers
-        else f"`caiman run --task {source} --method caiman` trains and registers it"
-    )
-    for pinned in dict.fromkeys(s.residual_alias for s in specs if s.residual_from):
-        version, _ = resolve_residual(
-            source, pinned, producer_hint=f"no CAIMAN run on {source} has finished; {hint}"
+    for spec in {s.residual_alias: s for s in specs if s.residual_from}.values():
+        hint = residual_hint(State.catalog(), spec)
+        version, _ = resolve_residual(source, spec.residual_alias, producer_hint=hint)
+        typer.echo(
+            f"transfer {source} -> {target}: residual-{source} version {version} ({spec.residual_alias})"
         )
-        typer.echo(f"transfer {source} -> {target}: residual-{source} version {version} ({pinned})")
     with LiveTable(console, specs) as live:
         result = run_local(specs, workers=workers, retries=retries, gifs=gifs, on_update=live.update)
         live.update(result.states, force=True)

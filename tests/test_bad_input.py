@@ -138,6 +138,12 @@ CASES = [
         ["--from", "no registered model residual-single_wall", "caiman sweep"],
     ),
     (
+        "transfer seed without a source run",
+        ["transfer", "--from", "single_wall", "--seeds", "5"],
+        {},
+        ["--seeds", "paper-fig4 has no run single_wall/caiman/s5", "its seeds: 0, 1, 2", "--alias latest"],
+    ),
+    (
         "unreachable tracking server",
         ["sweep", "smoke"],
         {"MLFLOW_TRACKING_URI": "http://127.0.0.1:@port"},

@@ -156,6 +156,21 @@ BAD_CASES = [
         ["exp-pin.yaml", "groups[0]", "residual_run_in needs residual_from"],
     ),
     (
+        "residual pinned to an experiment that pins",
+        {"exp-pin.yaml": PINNED.format(pin="residual_from: single_wall, residual_run_in: paper-transfer")},
+        ["show", "exp-pin.yaml"],
+        ["exp-pin.yaml", "groups[0].residual_run_in", "paper-transfer pins residuals itself"],
+    ),
+    (
+        "residual pinned under a profile the source lacks",
+        {
+            "exp-pin.yaml": PINNED.format(pin="residual_from: single_wall, residual_run_in: paper-fig4")
+            + "profiles: {mine: {seeds: [0]}}\n"
+        },
+        ["show", "exp-pin.yaml", "--profile", "mine"],
+        ["exp-pin.yaml", "groups[0].residual_run_in", "paper-fig4 under profile 'mine'", "unknown profile"],
+    ),
+    (
         "residual pinned to an experiment without the run",
         {"exp-pin.yaml": PINNED.format(pin="residual_from: single_wall, residual_run_in: paper-cart")},
         ["show", "exp-pin.yaml"],

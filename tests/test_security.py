@@ -13,6 +13,7 @@ import yaml
 
 from caiman.catalog import Catalog
 from caiman.orchestrate.expand import resolve_single
+from caiman.orchestrate.transfer import transfer_specs
 
 from .conftest import REPO
 from .tracking import use_store
@@ -107,8 +108,13 @@ def test_a_model_version_outside_the_store_is_refused(cli, tmp_path: Path, monke
     torch.save({"weights": torch.zeros(1)}, outside / "model.pt")
     c = MlflowClient(tracking_uri=uri, registry_uri=uri)
     c.create_registered_model("residual-single_wall")
-    c.create_model_version("residual-single_wall", source=outside.as_uri())
-    res = cli("transfer", "--from", "single_wall", "--profile", "smoke", "--alias", "latest")
+    # tagged as the run paper-transfer's seed 0 pins, so the default pin finds it
+    (pretrained,) = transfer_specs(
+        Catalog.from_env(), "single_wall", "single_wall_random_target", "smoke", [0], scratch=False
+    )
+    tags = {"caiman.hash": pretrained.residual_alias.removeprefix("run:")}
+    c.create_model_version("residual-single_wall", source=outside.as_uri(), tags=tags)
+    res = cli("transfer", "--from", "single_wall", "--profile", "smoke")
     assert res.code == 2, (res.out, res.err)
     assert len(res.err.strip().splitlines()) == 1 and "refusing to load it" in res.err
     exp = c.get_experiment_by_name("paper-transfer")

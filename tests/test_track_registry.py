@@ -50,7 +50,8 @@ def test_transfer_without_a_registered_residual_exits_2(store) -> None:
     lines = res.err.strip().splitlines()
     assert len(lines) == 1, res.err
     assert lines[0].startswith("error: --from") and f"residual-single_wall@run:{_fig4_source()}" in lines[0]
-    assert "caiman sweep smoke" in lines[0] and "Traceback" not in res.out + res.err
+    trains = "`caiman sweep paper-fig4 --task single_wall --method caiman --seed 0 --profile smoke`"
+    assert trains in lines[0] and "--alias latest" in lines[0] and "Traceback" not in res.out + res.err
     assert _all_runs() == []
 
 

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from caiman.catalog import Catalog
 from caiman.errors import SpecError
 from caiman.overrides import apply, split_by_section
-from caiman.spec import ExperimentSpec, ProfileSpec, RunSpec, TrainSpec
+from caiman.spec import ExperimentSpec, GroupSpec, ProfileSpec, RunSpec, TrainSpec
 
 DEFAULT_PROFILE = "paper"
 
@@ -99,7 +100,7 @@ def expand(
     exp = catalog.experiment(experiment)
     profile = profile or exp.default_profile
     source = catalog.source("experiments", experiment)
-    _check_names(catalog, exp, source)
+    check_names(catalog, exp, source)
     profile_layers, prof = resolve_profile(catalog, exp, profile, source)
     seeds = prof.seeds if prof.seeds is not None else exp.seeds
     runs: list[RunSpec] = []
@@ -107,6 +108,7 @@ def expand(
         layers = [Layer(source, exp.set), Layer(f"{source}: groups[{gi}]", group.set), *profile_layers]
         if cli_sets:
             layers.append(Layer("--set", cli_sets))
+        pin = _group_pin(catalog, group, profile, source, gi)
         for task in group.tasks:
             iterations = task_iterations(prof, task, exp.iterations)
             for method in group.methods:
@@ -123,19 +125,7 @@ def expand(
                             iterations=iterations,
                             variant=group.variant,
                             residual_from=group.residual_from,
-                            residual_alias=(
-                                pinned_alias(
-                                    catalog,
-                                    group.residual_run_in,
-                                    group.residual_from,
-                                    method,
-                                    seed,
-                                    profile,
-                                    f"{source}: groups[{gi}].residual_run_in",
-                                )
-                                if group.residual_run_in
-                                else "latest"
-                            ),
+                            residual_alias=pin(method, seed),
                         )
                     )
     seen: dict[str, RunSpec] = {}
@@ -148,18 +138,53 @@ def expand(
     return runs
 
 
+def _group_pin(
+    catalog: Catalog, group: GroupSpec, profile: str, source: str, gi: int
+) -> Callable[[str, int], str]:
+    """(method, seed) -> the residual alias of a group's runs: `latest`, or the pinned source run's."""
+    if group.residual_run_in is None:
+        return lambda method, seed: "latest"
+    field = f"groups[{gi}].residual_run_in"
+    runs = pinnable_runs(catalog, group.residual_run_in, profile, source, field)
+
+    def pin(method: str, seed: int) -> str:
+        try:
+            return pinned_alias(runs, group.residual_run_in, group.residual_from, method, seed)
+        except KeyError as err:
+            raise SpecError(source, f"{err.args[0]} under profile {profile!r}", field) from None
+
+    return pin
+
+
+def pinnable_runs(
+    catalog: Catalog, experiment: str, profile: str, source: str, field: str
+) -> dict[tuple[str, str, int], str]:
+    """Spec hash of each plain (task, method, seed) run of `experiment` under `profile`: the runs whose
+    registered residuals a group with `residual_run_in: experiment` starts from."""
+    if any(g.residual_run_in for g in catalog.experiment(experiment).groups):
+        raise SpecError(
+            source, f"{experiment} pins residuals itself; name the experiment that trains them", field
+        )
+    try:
+        runs = expand(catalog, experiment, profile)
+    except SpecError as err:
+        raise SpecError(source, f"{experiment} under profile {profile!r}: {err}", field) from None
+    return {(r.task.name, r.method.name, r.seed): r.hash for r in runs if r.variant == r.method.name}
+
+
 def pinned_alias(
-    catalog: Catalog, experiment: str, task: str, method: str, seed: int, profile: str, where: str
+    runs: dict[tuple[str, str, int], str], experiment: str, task: str, method: str, seed: int
 ) -> str:
-    """`run:<hash>` of `experiment`'s run of task x method x seed under `profile`: the residual that
-    run registers, whatever else registered a version of the same model since."""
-    source = catalog.experiment(experiment)
-    if any(g.residual_run_in for g in source.groups):
-        raise SpecError(where, f"{experiment} pins residuals itself; name the experiment that trains them")
-    for run in expand(catalog, experiment, profile):
-        if (run.task.name, run.method.name, run.variant, run.seed) == (task, method, method, seed):
-            return f"run:{run.hash}"
-    raise SpecError(where, f"{experiment} has no run {task}/{method}/s{seed} under profile {profile!r}")
+    """`run:<hash>` of the source run of task x method x seed (KeyError naming what is missing): the
+    residual that run registers, whatever else registered a version of the same model since."""
+    try:
+        return f"run:{runs[(task, method, seed)]}"
+    except KeyError:
+        seeds = sorted({s for (t, m, s) in runs if (t, m) == (task, method)})
+        have = f"its seeds: {', '.join(map(str, seeds))}" if seeds else f"it has no {task}/{method} runs"
+        raise KeyError(
+            f"{experiment} has no run {task}/{method}/s{seed} to take a residual from ({have})"
+        ) from None
 
 
 def task_iterations(prof: ProfileSpec, task: str, fallback: dict[str, int] | None = None) -> int | None:
@@ -171,7 +196,8 @@ def task_iterations(prof: ProfileSpec, task: str, fallback: dict[str, int] | Non
     return (fallback or {}).get(task)
 
 
-def _check_names(catalog: Catalog, exp: ExperimentSpec, source: str) -> None:
+def check_names(catalog: Catalog, exp: ExperimentSpec, source: str) -> None:
+    """Every task, method, residual source and iteration key an experiment names exists."""
     tasks, methods = set(catalog.names("tasks")), set(catalog.names("methods"))
     experiments = catalog.names("experiments")
     used_tasks: set[str] = set()

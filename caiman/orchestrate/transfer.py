@@ -11,7 +11,15 @@ from typing import Any
 
 from caiman.catalog import Catalog
 from caiman.errors import SpecError
-from caiman.orchestrate.expand import Layer, pinned_alias, resolve_profile, resolve_run, task_iterations
+from caiman.orchestrate.expand import (
+    Layer,
+    check_names,
+    pinnable_runs,
+    pinned_alias,
+    resolve_profile,
+    resolve_run,
+    task_iterations,
+)
 from caiman.spec import RunSpec
 
 PAPER_EXPERIMENT = "paper-transfer"
@@ -40,14 +48,19 @@ def transfer_specs(
         if (source, target) == ("single_wall", "single_wall_random_target")
         else (f"transfer-{source}-to-{target}")
     )
+    paper_source = catalog.source("experiments", PAPER_EXPERIMENT)
+    check_names(catalog, paper, paper_source)
     profile = profile or paper.default_profile
-    profile_layers, prof = resolve_profile(
-        catalog, paper, profile, catalog.source("experiments", PAPER_EXPERIMENT)
-    )
+    profile_layers, prof = resolve_profile(catalog, paper, profile, paper_source)
     layers = [*profile_layers, *([Layer("--set", cli_sets)] if cli_sets else [])]
     seeds = seeds if seeds is not None else (prof.seeds if prof.seeds is not None else paper.seeds)
     iterations = task_iterations(prof, target, paper.iterations)
-    pin = next((g.residual_run_in for g in paper.groups if g.variant == PRETRAINED), None)
+    gi, pin = next(
+        ((i, g.residual_run_in) for i, g in enumerate(paper.groups) if g.variant == PRETRAINED), (0, None)
+    )
+    pinnable = None
+    if alias is None and exp_name == PAPER_EXPERIMENT and pin:
+        pinnable = pinnable_runs(catalog, pin, profile, paper_source, f"groups[{gi}].residual_run_in")
     variants = [(PRETRAINED, source)] + ([(SCRATCH, None)] if scratch else [])
     specs = []
     for variant, residual_from in variants:
@@ -55,9 +68,13 @@ def transfer_specs(
             seed_alias = "latest"  # a scratch run loads nothing: its alias stays the default
             if residual_from and alias is not None:
                 seed_alias = alias
-            elif residual_from and exp_name == PAPER_EXPERIMENT and pin:
-                where = f"{catalog.source('experiments', PAPER_EXPERIMENT)}: residual_run_in"
-                seed_alias = pinned_alias(catalog, pin, source, "caiman", seed, profile, where)
+            elif residual_from and pinnable is not None:
+                try:
+                    seed_alias = pinned_alias(pinnable, pin, source, "caiman", seed)
+                except KeyError as err:
+                    raise SpecError(
+                        "--seeds", f"{err.args[0]}; --alias latest or seed<k> takes another version"
+                    ) from None
             specs.append(
                 resolve_run(
                     catalog,
@@ -74,3 +91,29 @@ def transfer_specs(
                 )
             )
     return specs
+
+
+def residual_hint(catalog: Catalog, spec: RunSpec) -> str:
+    """What trains the residual a pretrained spec starts from: the text of the error when it is missing."""
+    source = spec.residual_from
+    if spec.residual_alias.startswith("run:"):
+        exp = catalog.experiment(spec.experiment) if spec.experiment in catalog.names("experiments") else None
+        pins = [g.residual_run_in for g in exp.groups if g.residual_run_in] if exp else []
+        if not pins:
+            return f"the {source} CAIMAN run with spec hash {spec.residual_alias[4:]} registers it when it finishes"
+        return (
+            f"its source run {source}/caiman/s{spec.seed} [{spec.profile}] has not finished: `caiman sweep "
+            f"{pins[0]} --task {source} --method caiman --seed {spec.seed} --profile {spec.profile}` trains "
+            "it (or pass --alias latest)"
+        )
+    producers = [
+        name
+        for name in catalog.names("experiments")
+        if any(source in g.tasks and "caiman" in g.methods for g in catalog.experiment(name).groups)
+    ]
+    trains = (
+        " or ".join(f"`caiman sweep {p}`" for p in producers)
+        if producers
+        else f"`caiman run --task {source} --method caiman`"
+    )
+    return f"no CAIMAN run on {source} has finished; {trains} trains and registers it"

@@ -60,7 +60,7 @@ def resolve_version(name: str, alias: str, filename: str, hint: str, field: str)
                 versions = [v for v in versions if v.tags.get("caiman.hash") == alias[len("run:") :]]
             if not versions:
                 raise LookupError
-            mv = max(versions, key=lambda v: int(v.version))
+            mv = max(versions, key=lambda v: int(v.version))  # runs of one hash train the same weights
         else:
             mv = retry_locked(c.get_model_version_by_alias)(name, alias)
     except Exception:
@@ -90,7 +90,11 @@ def register_residual(c, run_id: str, spec: RunSpec) -> str:
 
 def resolve_residual(task: str, alias: str = "latest", producer_hint: str = "") -> tuple[str, Path]:
     """(version, local path of model.pt) of `residual-<task>@alias`, downloaded from the configured store."""
-    hint = producer_hint or f"a finished CAIMAN run on {task} registers it (e.g. `caiman sweep smoke`)"
+    hint = producer_hint or (
+        f"the {task} CAIMAN run with spec hash {alias[4:]} registers it when it finishes"
+        if alias.startswith("run:")
+        else f"a finished CAIMAN run on {task} registers it (e.g. `caiman sweep smoke`)"
+    )
     return resolve_version(model_name(task), alias, "model.pt", hint, "--from")
 
 
