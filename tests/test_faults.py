@@ -255,3 +255,25 @@ def test_a_kill_during_a_checkpoint_write_leaves_the_previous_one_usable(tmp_pat
         assert bool((state["blob"] == float(state["i"])).all())
     assert kills == 8
     assert len(list(tmp_path.glob(".checkpoint.pt.tmp*"))) <= 1  # the next writer removes a dead one's file
+
+
+def test_a_worker_dying_mid_message_blocks_no_other_worker(catalog: Catalog) -> None:
+    """The driver's side of a worker killed while writing: its pipe ends inside a message, and the
+    other worker's messages still arrive (with one shared queue, the dead worker would keep its lock)."""
+    import multiprocessing as mp
+    import os
+    import struct
+
+    from caiman.orchestrate.sweep import RunState, _drain
+
+    dead, alive = expand(catalog, "smoke", "smoke")[:2]
+    ctx = mp.get_context("spawn")
+    (dead_in, dead_out), (alive_in, alive_out) = ctx.Pipe(duplex=False), ctx.Pipe(duplex=False)
+    os.write(dead_out.fileno(), struct.pack("!i", 100) + b"truncated")  # a header for 100 bytes, then 9
+    dead_out.close()
+    alive_out.send(("progress", alive.hash, 3, 0.25))
+    alive_out.send(("done", alive.hash, "FINISHED", 0.5, None))
+    by_hash = {dead.hash: RunState(dead, status="RUNNING"), alive.hash: RunState(alive, status="RUNNING")}
+    _drain({dead.hash: dead_in, alive.hash: alive_in}, by_hash, timeout=1.0)
+    assert by_hash[alive.hash].status == "FINISHED" and by_hash[alive.hash].last_success == 0.5
+    assert by_hash[dead.hash].status == "RUNNING"  # left for the driver's dead-worker check to fail

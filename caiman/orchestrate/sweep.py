@@ -2,7 +2,9 @@
 
 Each run trains in its own spawned process (a crash or SIGKILL loses that process only). The driver
 creates the MLflow experiment once, then workers find-or-create their run by spec hash, so a rerun
-after any interruption resumes every unfinished run into the same MLflow run.
+after any interruption resumes every unfinished run into the same MLflow run. Each worker reports on
+its own pipe: a worker killed in the middle of a message can only break its own channel (with one
+shared multiprocessing.Queue it would die holding the queue's lock and hang every later worker).
 """
 
 from __future__ import annotations
@@ -10,12 +12,12 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import os
-import queue as queue_mod
 import signal
 import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from multiprocessing.connection import Connection, wait
 
 from caiman.spec import RunSpec
 
@@ -71,8 +73,8 @@ def initial_states(specs: list[RunSpec]) -> list[RunState]:
     return states
 
 
-def _worker(spec_json: str, nthread: int, q, gifs: bool) -> None:
-    """Process entry: train one run, report progress and the outcome on the queue."""
+def _worker(spec_json: str, nthread: int, conn: Connection, gifs: bool) -> None:
+    """Process entry: train one run, report progress and the outcome on its pipe."""
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     os.environ["OMP_NUM_THREADS"] = str(nthread)
 
@@ -85,16 +87,16 @@ def _worker(spec_json: str, nthread: int, q, gifs: bool) -> None:
     spec = RunSpec.model_validate_json(spec_json)
 
     def progress(it: int, metrics: dict[str, float]) -> None:
-        q.put(("progress", spec.hash, it, metrics.get("eval/success_rate")))
+        conn.send(("progress", spec.hash, it, metrics.get("eval/success_rate")))
 
     try:
         outcome = execute(spec, nthread=nthread, progress=progress, gifs=gifs)
-        q.put(("done", spec.hash, outcome.status, outcome.final_success, outcome.error))
+        conn.send(("done", spec.hash, outcome.status, outcome.final_success, outcome.error))
     except KeyboardInterrupt:
-        q.put(("done", spec.hash, "FAILED", None, "interrupted"))
+        conn.send(("done", spec.hash, "FAILED", None, "interrupted"))
     except Exception as exc:  # outside training (store, registry, bad input): report it, not an exit code
         traceback.print_exc()
-        q.put(("done", spec.hash, "FAILED", None, f"{type(exc).__name__}: {exc}"))
+        conn.send(("done", spec.hash, "FAILED", None, f"{type(exc).__name__}: {exc}"))
 
 
 def mark_lost(spec: RunSpec, reason: str) -> str | None:
@@ -128,26 +130,29 @@ def run_local(
     states = initial_states(specs)
     by_hash = {s.spec.hash: s for s in states}
     ctx = mp.get_context("spawn")
-    q = ctx.Queue()
     nthread = threads_per_worker(workers)
     procs: dict[str, mp.Process] = {}
+    conns: dict[str, Connection] = {}
     todo = [s for s in states if s.status == "PENDING"]
     try:
         while todo or procs:
             while todo and len(procs) < workers:
                 st = todo.pop(0)
                 st.status, st.attempts, st.started, st.error = "RUNNING", st.attempts + 1, time.time(), None
+                receive, send = ctx.Pipe(duplex=False)
                 p = ctx.Process(
-                    target=_worker, args=(st.spec.model_dump_json(), nthread, q, gifs), daemon=False
+                    target=_worker, args=(st.spec.model_dump_json(), nthread, send, gifs), daemon=False
                 )
                 p.start()
-                procs[st.spec.hash] = p
-            _drain(q, by_hash, timeout=0.5)
+                send.close()  # the worker holds the only writing end: its exit reads as end of file
+                procs[st.spec.hash], conns[st.spec.hash] = p, receive
+            _drain(conns, by_hash, timeout=0.5)
             for h, p in list(procs.items()):
                 if p.is_alive():
                     continue
                 p.join()
-                _drain(q, by_hash, timeout=0.2)
+                _drain({h: conns[h]}, by_hash, timeout=0.2)
+                conns.pop(h).close()
                 st = by_hash[h]
                 del procs[h]
                 if st.status == "RUNNING":  # died without reporting (SIGKILL, segfault, OOM)
@@ -160,12 +165,17 @@ def run_local(
             if on_update:
                 on_update(states)
     except KeyboardInterrupt:  # SIGINT, or SIGTERM turned into one by the CLI: stop the workers cleanly
-        _stop(procs, by_hash, q)
+        _stop(procs, conns, by_hash)
         return SweepResult(states, interrupted=True)
     return SweepResult(states)
 
 
-def _stop(procs: dict[str, mp.Process], by_hash: dict[str, RunState], q, grace_s: float = 30.0) -> None:
+def _stop(
+    procs: dict[str, mp.Process],
+    conns: dict[str, Connection],
+    by_hash: dict[str, RunState],
+    grace_s: float = 30.0,
+) -> None:
     """SIGTERM every worker (each records its run FAILED "interrupted" and exits), SIGKILL stragglers."""
     for p in procs.values():
         p.terminate()
@@ -177,7 +187,7 @@ def _stop(procs: dict[str, mp.Process], by_hash: dict[str, RunState], q, grace_s
             p.kill()
             p.join()
     with contextlib.suppress(Exception):
-        _drain(q, by_hash, timeout=0.5)
+        _drain(conns, by_hash, timeout=0.5)
     for h, p in procs.items():
         st = by_hash[h]
         if st.status == "RUNNING":  # stopped before it could report
@@ -186,27 +196,39 @@ def _stop(procs: dict[str, mp.Process], by_hash: dict[str, RunState], q, grace_s
                 mark_lost(st.spec, "interrupted")
 
 
-def _drain(q, by_hash: dict[str, RunState], timeout: float) -> None:
+def _drain(conns: dict[str, Connection], by_hash: dict[str, RunState], timeout: float) -> None:
+    """Apply every message the workers' pipes hold, waiting up to `timeout` for the first ones."""
+    open_conns = dict(conns)
     deadline = time.time() + timeout
-    while True:
-        try:
-            msg = q.get(timeout=max(0.0, deadline - time.time()))
-        except queue_mod.Empty:
+    while open_conns:
+        ready = wait(list(open_conns.values()), timeout=max(0.0, deadline - time.time()))
+        if not ready:
             return
-        kind, h = msg[0], msg[1]
-        st = by_hash.get(h)
-        if st is None:
-            continue
-        if kind == "progress":
-            st.iteration = msg[2]
-            if msg[3] is not None:
-                st.last_success = msg[3]
-            elapsed = time.time() - (st.started or time.time())
-            done = max(1, st.iteration)
-            st.eta_s = elapsed / done * (st.spec.train.iterations - st.iteration)
-        elif kind == "done":
-            st.status, st.error = msg[2], msg[4]
-            if msg[3] is not None:
-                st.last_success = msg[3]
-            if st.status == "FINISHED":
-                st.iteration = st.spec.train.iterations
+        for conn in ready:
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):  # the worker exited (or died mid-message): nothing more comes
+                open_conns = {h: c for h, c in open_conns.items() if c is not conn}
+                continue
+            _apply(msg, by_hash)
+
+
+def _apply(msg: tuple, by_hash: dict[str, RunState]) -> None:
+    """One worker message (progress or done) into its run's state."""
+    kind, h = msg[0], msg[1]
+    st = by_hash.get(h)
+    if st is None:
+        return
+    if kind == "progress":
+        st.iteration = msg[2]
+        if msg[3] is not None:
+            st.last_success = msg[3]
+        elapsed = time.time() - (st.started or time.time())
+        done = max(1, st.iteration)
+        st.eta_s = elapsed / done * (st.spec.train.iterations - st.iteration)
+    elif kind == "done":
+        st.status, st.error = msg[2], msg[4]
+        if msg[3] is not None:
+            st.last_success = msg[3]
+        if st.status == "FINISHED":
+            st.iteration = st.spec.train.iterations
