@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import sys
 
-import mlflow
-import numpy as np
 import pandas as pd
+
+from caiman.track.query import experiment_runs, metric_history
+from caiman.track.store import tracking_uri
 
 METRICS = ["dynamics/loss", "cai/mean", "train/contact_rate", "train/success_step", "episode/final_distance"]
 WINDOWS = [(1, 50), (51, 200), (201, 500), (501, 1000), (1001, 1500), (1501, 2000)]
@@ -18,29 +19,25 @@ WINDOWS = [(1, 50), (51, 200), (201, 500), (501, 1000), (1001, 1500), (1501, 200
 
 def signals(experiment: str) -> pd.DataFrame:
     """One row per (run, metric, iteration window): the metric's mean over the window."""
-    c = mlflow.MlflowClient()
-    exp = c.get_experiment_by_name(experiment)
-    if exp is None:
-        raise SystemExit(f"error: experiment {experiment!r} is not in {mlflow.get_tracking_uri()}")
+    runs = experiment_runs(experiment)
+    if runs.empty:
+        raise SystemExit(f"error: experiment {experiment!r} has no runs in {tracking_uri()}")
     rows = []
-    for run in c.search_runs([exp.experiment_id], filter_string="attributes.status = 'FINISHED'"):
-        tags = run.data.tags
+    for run in runs[runs.status == "FINISHED"].itertuples():
         for key in METRICS:
-            hist = c.get_metric_history(run.info.run_id, key)
-            steps = np.array([m.step for m in hist])
-            values = np.array([m.value for m in hist])
+            hist = metric_history(run.run_id, key)
             for lo, hi in WINDOWS:
-                inside = (steps >= lo) & (steps <= hi)
-                if inside.any():
+                inside = hist.value[hist.step.between(lo, hi)]
+                if len(inside):
                     rows.append(
                         {
-                            "task": tags["caiman.task"],
-                            "variant": tags["caiman.variant"],
-                            "seed": int(tags["caiman.seed"]),
-                            "hash": tags["caiman.hash"],
+                            "task": run.task,
+                            "variant": run.variant,
+                            "seed": int(run.seed),
+                            "hash": run.hash,
                             "metric": key,
                             "iterations": f"{lo}-{hi}",
-                            "mean": float(values[inside].mean()),
+                            "mean": float(inside.mean()),
                         }
                     )
     return pd.DataFrame(rows).sort_values(["task", "variant", "seed", "metric"], kind="stable")

@@ -94,13 +94,14 @@ def transfer_specs(
 
 
 def residual_hint(catalog: Catalog, spec: RunSpec) -> str:
-    """What trains the residual a pretrained spec starts from: the text of the error when it is missing."""
+    """What trains the residual a pretrained spec starts from: the text of the error when it is missing
+    ("" where resolve_residual's default says it)."""
     source = spec.residual_from
     if spec.residual_alias.startswith("run:"):
         exp = catalog.experiment(spec.experiment) if spec.experiment in catalog.names("experiments") else None
         pins = [g.residual_run_in for g in exp.groups if g.residual_run_in] if exp else []
         if not pins:
-            return f"the {source} CAIMAN run with spec hash {spec.residual_alias[4:]} registers it when it finishes"
+            return ""  # resolve_residual's own hint names the run's hash
         return (
             f"its source run {source}/caiman/s{spec.seed} [{spec.profile}] has not finished: `caiman sweep "
             f"{pins[0]} --task {source} --method caiman --seed {spec.seed} --profile {spec.profile}` trains "
