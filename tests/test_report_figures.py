@@ -153,3 +153,17 @@ def test_build_report_includes_a_recorded_trace(tmp_path, monkeypatch) -> None:
     (out / "cai_contact_trace.npz").write_bytes(b"not a zip")
     broken = build_report("smoke", None, out, render_tasks=False)
     assert broken.cai_figure is None and any("cai_contact_trace.npz unreadable" in n for n in broken.notes)
+
+
+def test_a_rebuild_elsewhere_from_an_export_keeps_the_trace_beside_it(tmp_path, monkeypatch) -> None:
+    use_store(monkeypatch, tmp_path / "store")
+    committed = tmp_path / "committed"
+    build_report("smoke", None, committed, render_tasks=False)
+    np.savez(committed / "cai_contact_trace.npz", **trace())
+    elsewhere = tmp_path / "elsewhere"
+    result = build_report("smoke", None, elsewhere, source=committed / "histories.csv", render_tasks=False)
+    assert result.cai_figure is not None and (elsewhere / "cai_contact.png").is_file()
+    copied = elsewhere / "cai_contact_trace.npz"
+    assert copied in result.files
+    assert copied.read_bytes() == (committed / "cai_contact_trace.npz").read_bytes()
+    assert "![CAI reward vs contact](cai_contact.png)" in (elsewhere / "README.md").read_text()

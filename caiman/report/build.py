@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shlex
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -84,6 +85,7 @@ def build_report(
     ]
     pictures = render_task_pictures(collected, out, notes) if render_tasks else {}
     files += [out / p for p in pictures.values()]
+    files += carry_trace(source, out)
     cai_fig = cai_contact_from_trace(out, notes)
     figures = {"Success rate": SUCCESS_FIGURE}
     if cai_fig is not None:
@@ -179,6 +181,18 @@ def render_task_pictures(collected: Collected, out: Path, notes: list[str]) -> d
         else:
             notes.append(f"task picture {spec.task.name} skipped (render_task wrote no file)")
     return pictures
+
+
+def carry_trace(source: str | Path, out: Path) -> list[Path]:
+    """Copy the CAI trace beside an exported histories.csv into `out` (when `out` has none), so a
+    report rebuilt in another folder keeps its CAI-vs-contact figure. Returns what it wrote."""
+    if isinstance(source, str) and source == "mlflow":
+        return []
+    beside, target = Path(source).parent / TRACE_FILE, out / TRACE_FILE
+    if not beside.is_file() or target.exists():
+        return []
+    shutil.copyfile(beside, target)
+    return [target]
 
 
 def cai_contact_from_trace(out: Path, notes: list[str]) -> Figure | None:
