@@ -366,6 +366,19 @@ class ExperimentSpec(Strict):
 # --------------------------------------------------------------------------- run
 
 
+RUN_ALIAS_PREFIX = "run:"
+
+
+def run_alias(spec_hash: str) -> str:
+    """The residual alias naming the version registered by the run with spec hash `spec_hash`."""
+    return f"{RUN_ALIAS_PREFIX}{spec_hash}"
+
+
+def aliased_run(alias: str) -> str | None:
+    """The spec hash a `run:<hash>` alias names; None for `latest` and `seed<k>`."""
+    return alias[len(RUN_ALIAS_PREFIX) :] if alias.startswith(RUN_ALIAS_PREFIX) else None
+
+
 class RunSpec(Strict):
     """One fully resolved run. Its hash is the identity used for dedup and resume."""
 

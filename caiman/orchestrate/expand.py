@@ -9,7 +9,7 @@ from typing import Any
 from caiman.catalog import Catalog
 from caiman.errors import SpecError
 from caiman.overrides import apply, split_by_section
-from caiman.spec import ExperimentSpec, GroupSpec, ProfileSpec, RunSpec, TrainSpec
+from caiman.spec import ExperimentSpec, GroupSpec, ProfileSpec, RunSpec, TrainSpec, run_alias
 
 DEFAULT_PROFILE = "paper"
 
@@ -178,7 +178,7 @@ def pinned_alias(
     """`run:<hash>` of the source run of task x method x seed (KeyError naming what is missing): the
     residual that run registers, whatever else registered a version of the same model since."""
     try:
-        return f"run:{runs[(task, method, seed)]}"
+        return run_alias(runs[(task, method, seed)])
     except KeyError:
         seeds = sorted({s for (t, m, s) in runs if (t, m) == (task, method)})
         have = f"its seeds: {', '.join(map(str, seeds))}" if seeds else f"it has no {task}/{method} runs"

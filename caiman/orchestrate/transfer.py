@@ -20,7 +20,7 @@ from caiman.orchestrate.expand import (
     resolve_run,
     task_iterations,
 )
-from caiman.spec import RunSpec
+from caiman.spec import RunSpec, aliased_run
 
 PAPER_EXPERIMENT = "paper-transfer"
 PRETRAINED, SCRATCH = "caiman-pretrained", "caiman-scratch"
@@ -97,7 +97,7 @@ def residual_hint(catalog: Catalog, spec: RunSpec) -> str:
     """What trains the residual a pretrained spec starts from: the text of the error when it is missing
     ("" where resolve_residual's default says it)."""
     source = spec.residual_from
-    if spec.residual_alias.startswith("run:"):
+    if aliased_run(spec.residual_alias) is not None:
         exp = catalog.experiment(spec.experiment) if spec.experiment in catalog.names("experiments") else None
         pins = [g.residual_run_in for g in exp.groups if g.residual_run_in] if exp else []
         if not pins:

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from caiman.report.data import FINISHED, MISSING, Collected, collect
+from caiman.report.data import FINISHED, MISSING, Collected, collect, from_store
 from caiman.report.export import write_histories
 from caiman.report.figures import cai_contact_figure, save, success_figure
 from caiman.report.stats import BOOTSTRAP_REPS, mean_curves, summarise
@@ -186,7 +186,7 @@ def render_task_pictures(collected: Collected, out: Path, notes: list[str]) -> d
 def carry_trace(source: str | Path, out: Path) -> list[Path]:
     """Copy the CAI trace beside an exported histories.csv into `out` (when `out` has none), so a
     report rebuilt in another folder keeps its CAI-vs-contact figure. Returns what it wrote."""
-    if isinstance(source, str) and source == "mlflow":
+    if from_store(source):
         return []
     beside, target = Path(source).parent / TRACE_FILE, out / TRACE_FILE
     if not beside.is_file() or target.exists():
@@ -213,7 +213,7 @@ def cai_contact_from_trace(out: Path, notes: list[str]) -> Figure | None:
 def default_command(experiment: str, profile: str, out: Path, source: str | Path) -> str:
     """The `caiman report` command line that rebuilds this report."""
     args = ["caiman", "report", experiment, "--profile", profile, "--out", _shown(out)]
-    if not (isinstance(source, str) and source == "mlflow"):
+    if not from_store(source):
         args += ["--from-export", _shown(Path(source))]
     return shlex.join(args)
 

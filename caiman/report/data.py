@@ -160,13 +160,18 @@ def export_train_seconds(frame: pd.DataFrame, experiment: str) -> dict[str, floa
 # --------------------------------------------------------------------------- collect
 
 
+def from_store(source: str | Path) -> bool:
+    """Whether a report `source` is the configured MLflow store ("mlflow") rather than an export's path."""
+    return isinstance(source, str) and source == "mlflow"
+
+
 def collect(experiment: str, profile: str | None = None, source: str | Path = "mlflow") -> Collected:
     """Expected RunSpecs (profile: given, else inferred from the runs) matched to the source's runs."""
     catalog = Catalog.from_env()
     exp = catalog.experiment(experiment)
     exported: dict[str, pd.DataFrame] | None = None
     seconds: dict[str, float] = {}
-    if isinstance(source, str) and source == "mlflow":
+    if from_store(source):
         from caiman.track.store import tracking_uri
 
         table, where = store_runs(exp.name), f"MLflow store {tracking_uri()}"

@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from caiman.errors import SpecError
-from caiman.spec import RunSpec
+from caiman.spec import RunSpec, aliased_run
 from caiman.track.store import client, retry_locked, tracking_uri
 
 
@@ -54,10 +54,11 @@ def resolve_version(name: str, alias: str, filename: str, hint: str, field: str)
         raise SpecError(field, f"no registered model {name}@{alias} ({uri} does not exist); {hint}")
     c = client()
     try:
-        if alias == "latest" or alias.startswith("run:"):
+        pinned = aliased_run(alias)
+        if alias == "latest" or pinned is not None:
             versions = retry_locked(c.search_model_versions)(f"name = '{name}'")
-            if alias != "latest":
-                versions = [v for v in versions if v.tags.get("caiman.hash") == alias[len("run:") :]]
+            if pinned is not None:
+                versions = [v for v in versions if v.tags.get("caiman.hash") == pinned]
             if not versions:
                 raise LookupError
             mv = max(versions, key=lambda v: int(v.version))  # runs of one hash train the same weights
@@ -90,9 +91,10 @@ def register_residual(c, run_id: str, spec: RunSpec) -> str:
 
 def resolve_residual(task: str, alias: str = "latest", producer_hint: str = "") -> tuple[str, Path]:
     """(version, local path of model.pt) of `residual-<task>@alias`, downloaded from the configured store."""
+    pinned = aliased_run(alias)
     hint = producer_hint or (
-        f"the {task} CAIMAN run with spec hash {alias[4:]} registers it when it finishes"
-        if alias.startswith("run:")
+        f"the {task} CAIMAN run with spec hash {pinned} registers it when it finishes"
+        if pinned is not None
         else f"a finished CAIMAN run on {task} registers it (e.g. `caiman sweep smoke`)"
     )
     return resolve_version(model_name(task), alias, "model.pt", hint, "--from")
