@@ -22,10 +22,10 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: install
-	$(BIN)/pytest -q -m "not soak"
+	$(BIN)/pytest -q -rs -m "not soak"
 
 soak: install
-	$(BIN)/pytest -q -m soak
+	$(BIN)/pytest -q -rs -m soak
 
 demo: install
 	$(BIN)/caiman sweep smoke --workers 2

@@ -42,14 +42,56 @@ def builtin_roots() -> dict[str, Path]:
     raise RuntimeError(f"the built-in catalog is missing next to {pkg}")
 
 
+class DuplicateKeyError(yaml.constructor.ConstructorError):
+    """A mapping names the same key twice (YAML would silently keep the last value)."""
+
+    def __init__(self, key: Any, mark: yaml.Mark, first: yaml.Mark):
+        self.key, self.first = key, first
+        super().__init__(None, None, f"duplicate key {key!r} (first at line {first.line + 1})", mark)
+
+
+class UniqueKeyLoader(yaml.SafeLoader):
+    """yaml.SafeLoader (standard tags only, no Python objects) that refuses duplicate mapping keys.
+
+    Keys merged in with `<<: *anchor` may be overridden, as YAML intends; two explicit keys may not."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, yaml.Mark] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.get(key)
+                except TypeError:  # unhashable: the base constructor reports it
+                    continue
+                if first is not None:
+                    raise DuplicateKeyError(key, key_node.start_mark, first)
+                seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep)
+
+
+def parse_yaml(text: str) -> Any:
+    """YAML text parsed safely with duplicate keys refused: the one parser for user YAML (catalog
+    files, low-level specs, search spaces, `--set` values). Raises yaml.YAMLError."""
+    return yaml.load(text, Loader=UniqueKeyLoader)  # safe: UniqueKeyLoader is a SafeLoader
+
+
 def load_yaml(path: Path) -> dict[str, Any]:
-    """A YAML mapping read with the safe loader; malformed files raise SpecError naming the line."""
+    """A YAML mapping read with the safe loader; malformed files and duplicate keys raise SpecError
+    naming the line."""
     try:
         text = path.read_text()
     except OSError as exc:
         raise SpecError(str(path), f"cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise SpecError(str(path), "not a text file (not UTF-8)") from None
     try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text)
+    except DuplicateKeyError as exc:
+        mark = exc.problem_mark
+        raise SpecError(str(path), f"line {mark.line + 1}, column {mark.column + 1}: {exc.problem}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""

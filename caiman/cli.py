@@ -137,12 +137,13 @@ def run(
     """Train one (task, method, seed) into MLflow experiment `adhoc`, resuming it if it exists."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from caiman.orchestrate.execute import execute
+    from caiman.orchestrate.execute import check_workdir, execute
     from caiman.orchestrate.expand import resolve_single
     from caiman.track.store import check_reachable
 
     spec = resolve_single(State.catalog(), task, method, seed, profile, parse_set_args(set_ or []))
     check_reachable()
+    check_workdir()
     last: dict[str, float] = {}
     with Progress(
         TextColumn(f"{spec.run_name} [{spec.hash}]"),
@@ -193,6 +194,7 @@ def sweep(
     seed: SeedOpt = None,
 ) -> None:
     """Run every RunSpec of an experiment: finished ones are skipped, unfinished ones resumed."""
+    from caiman.orchestrate.execute import check_workdir
     from caiman.orchestrate.sweep import run_local
     from caiman.track.store import check_reachable
 
@@ -202,6 +204,7 @@ def sweep(
         expand(State.catalog(), experiment, profile, parse_set_args(set_ or [])), task, method, seed
     )
     check_reachable()
+    check_workdir()
     got: list[int] = []
 
     def on_term(signum, frame):
@@ -248,7 +251,7 @@ def status(
     seed: SeedOpt = None,
 ) -> None:
     """The run table from MLflow: hash, status, iteration reached, last eval success, duration; missing runs too."""
-    from caiman.track.query import experiment_runs
+    from caiman.track.query import experiment_runs, missing_history
     from caiman.track.store import check_reachable
 
     specs = select(
@@ -261,6 +264,7 @@ def status(
     for col in ("task", "method", "seed", "hash", "status", "iteration", "last success", "duration"):
         table.add_column(col)
     counts: dict[str, int] = {}
+    short: list[str] = []
     for spec in specs:
         row = by_hash.get(spec.hash)
         if row is None:
@@ -272,8 +276,14 @@ def status(
                 if row.last_success is None or row.last_success != row.last_success
                 else f"{row.last_success:.3f}"
             )
+            state = row.status
+            if state == "FINISHED":
+                why = missing_history(row.run_id, spec.train.iterations, spec.train.eval_interval)
+                if why is not None:
+                    state = "INCOMPLETE"
+                    short.append(f"  INCOMPLETE {spec.run_name} [{spec.hash}] run {row.run_id}: {why}")
             cells = [
-                row.status,
+                state,
                 f"{row.iteration}/{spec.train.iterations}",
                 success,
                 _fmt_s((end - row.start_time) / 1000),
@@ -282,6 +292,13 @@ def status(
         table.add_row(spec.task.name, spec.variant, str(spec.seed), spec.hash, *cells)
     console.print(table)
     typer.echo(", ".join(f"{v} {k.lower()}" for k, v in sorted(counts.items())))
+    if short:
+        typer.echo(
+            "runs marked FINISHED whose history is shorter than their spec (not counted by reports; "
+            "delete them in MLflow and rerun the sweep):"
+        )
+        for line in short:
+            typer.echo(line)
 
 
 @app.command()
@@ -309,6 +326,7 @@ def transfer(
     gifs: Annotated[bool, typer.Option("--gifs/--no-gifs")] = True,
 ) -> None:
     """Train CAIMAN on TARGET with the residual initialised from `residual-<from>` (and from scratch)."""
+    from caiman.orchestrate.execute import check_workdir
     from caiman.orchestrate.live import LiveTable
     from caiman.orchestrate.sweep import run_local
     from caiman.orchestrate.transfer import residual_hint, transfer_specs
@@ -325,6 +343,7 @@ def transfer(
         State.catalog(), source, target, profile, seed_list, alias, scratch, parse_set_args(set_ or [])
     )
     check_reachable()
+    check_workdir()
     for spec in {s.residual_alias: s for s in specs if s.residual_from}.values():
         hint = residual_hint(State.catalog(), spec)
         version, _ = resolve_residual(source, spec.residual_alias, producer_hint=hint)
@@ -396,6 +415,7 @@ def report(
         typer.Option("--from-export", help="build from an exported histories.csv instead of MLflow"),
     ] = None,
     all_: Annotated[bool, typer.Option("--all", help="every paper experiment present in the store")] = False,
+    set_: SetOpt = None,
 ) -> None:
     """Figures, summary.csv/md and a README from the MLflow store (or a committed histories.csv)."""
     import shlex
@@ -405,15 +425,18 @@ def report(
 
     command = shlex.join(["caiman", *sys.argv[1:]])
     if all_:
+        if set_:
+            raise SpecError("--set", "applies to one experiment's report, not to --all")
         check_reachable()
         for name in ("paper-fig4", "smoke"):
             _record_trace(name, Path("reports") / name)
-        results = build_all(Path("reports"), command=command)
+        results = build_all(Path("reports"), command=command, catalog=State.catalog())
         if not results:
             typer.echo(f"no caiman experiments in {tracking_uri()}")
     else:
         if experiment is None:
             raise SpecError("EXPERIMENT", "name an experiment, or pass --all")
+        overrides = parse_set_args(set_ or [])
         if from_export is not None and not from_export.is_file():
             raise SpecError("--from-export", f"no such file: {from_export}")
         State.catalog().experiment(experiment)  # unknown names fail here, before anything is written
@@ -421,7 +444,17 @@ def report(
             check_reachable()
         if from_export is None:
             _record_trace(experiment, out or Path("reports") / experiment)
-        results = [build_report(experiment, profile, out, source=from_export or "mlflow", command=command)]
+        results = [
+            build_report(
+                experiment,
+                profile,
+                out,
+                source=from_export or "mlflow",
+                command=command,
+                catalog=State.catalog(),
+                overrides=overrides,
+            )
+        ]
     for res in results:
         typer.echo(
             f"{res.experiment} [{res.profile}]: {res.finished}/{res.expected} runs finished -> {res.out}"
@@ -540,6 +573,41 @@ def bench_cai_cmd(
         )
 
 
+probe_app = typer.Typer(no_args_is_help=True, help="Method-agnostic probes: no learning, scripted policies.")
+app.add_typer(probe_app, name="probe")
+
+
+@probe_app.command("task")
+def probe_task_cmd(
+    task: Annotated[str, typer.Argument(help="task name")],
+    as_json: Annotated[bool, typer.Option("--json", help="one JSON object")] = False,
+    rel_error: Annotated[
+        float, typer.Option("--rel-error", min=0.001, max=1.0, help="target relative standard error")
+    ] = 0.1,
+    batch: Annotated[int, typer.Option("--batch", min=1, help="episodes per batch (parallel envs)")] = 256,
+    max_episodes: Annotated[
+        int, typer.Option("--max-episodes", min=1, help="episodes at most per estimate")
+    ] = 65536,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="task override, e.g. task.success_threshold=0.5")
+    ] = None,
+) -> None:
+    """The scripted pusher's success, the wall-blind pusher's and the random-direction pusher's
+    discovery rate (share of steps at the target) on TASK; keys scripted_success, discovery_rate."""
+    import json
+
+    from caiman.overrides import apply, split_by_section
+    from caiman.sim.probe import format_probe, probe_task
+
+    parts = split_by_section(parse_set_args(set_ or []), "--set")
+    if parts["method"] or parts["train"]:
+        raise SpecError("--set", "a task probe takes task.* overrides only (no method or training)")
+    spec = apply(State.catalog().task(task), parts["task"], "--set", "task")
+    result = probe_task(spec, rel_error=rel_error, batch=batch, max_episodes=max_episodes, seed=seed)
+    typer.echo(json.dumps(result.as_dict(), sort_keys=True) if as_json else format_probe(result))
+
+
 @app.command()
 def render(
     task: Annotated[str, typer.Argument(help="task name")],
@@ -558,6 +626,14 @@ def render(
 lowlevel_app = typer.Typer(no_args_is_help=True, help="The legged low level: a velocity-tracking policy.")
 app.add_typer(lowlevel_app, name="lowlevel")
 RobotOpt = Annotated[str, typer.Option("--robot", help="robot with a spec in registry/lowlevel/")]
+LLProfileOpt = Annotated[
+    str,
+    typer.Option(
+        "--profile",
+        "-p",
+        help="profile the policy was trained at (other than default: lowlevel-ROBOT-PROFILE)",
+    ),
+]
 
 
 @lowlevel_app.command("train")
@@ -567,7 +643,8 @@ def lowlevel_train(
     set_: SetOpt = None,
     threads: Annotated[int, typer.Option("--threads", min=1, help="physics/torch threads")] = 1,
 ) -> None:
-    """Train (or resume) the LL policy with rsl-rl PPO, tracked in MLflow, registered as lowlevel-ROBOT."""
+    """Train (or resume) the LL policy with rsl-rl PPO, tracked in MLflow, registered as lowlevel-ROBOT
+    (another profile than default: lowlevel-ROBOT-PROFILE, which a Go2 run never picks up)."""
     from caiman.lowlevel.spec import load_lowlevel
     from caiman.lowlevel.train import MlflowLowLevelSink, default_workdir, train_lowlevel
     from caiman.track.store import check_reachable
@@ -604,6 +681,7 @@ def lowlevel_train(
 def lowlevel_eval(
     robot: RobotOpt = "go2",
     alias: Annotated[str, typer.Option("--alias", help="registered version: latest or seed<k>")] = "latest",
+    profile: LLProfileOpt = "default",
     policy: Annotated[Path | None, typer.Option("--policy", help="a TorchScript file instead")] = None,
     episodes: Annotated[int, typer.Option("--episodes", min=1, help="20 s episodes")] = 256,
     seconds: Annotated[float, typer.Option("--seconds", help="episode length (s)")] = 20.0,
@@ -613,14 +691,15 @@ def lowlevel_eval(
     """Tracking error RMS per command axis over random commands, and the fall rate, on flat ground."""
     from caiman.lowlevel.evaluate import evaluate_lowlevel
     from caiman.lowlevel.policy import registered_spec, spec_beside
-    from caiman.lowlevel.spec import load_lowlevel
+    from caiman.lowlevel.spec import load_lowlevel, lowlevel_model_name
     from caiman.lowlevel.train import resolve_lowlevel
 
-    load_lowlevel(robot)  # an unknown robot: one line naming the known ones
+    load_lowlevel(robot, profile)  # an unknown robot or profile: one line naming the known ones
     if policy is None:
-        version, policy = resolve_lowlevel(robot, alias)
-        source = f"lowlevel-{robot} version {version}"
-        spec = registered_spec(f"lowlevel-{robot}", version, policy)  # the spec it was trained with
+        version, policy = resolve_lowlevel(robot, alias, profile)
+        name = lowlevel_model_name(robot, profile)
+        source = f"{name} version {version}"
+        spec = registered_spec(name, version, policy)  # the spec it was trained with
     elif not policy.is_file():
         raise SpecError("--policy", f"no such file: {policy}")
     else:
@@ -636,9 +715,18 @@ def lowlevel_eval(
 def lowlevel_report(
     robot: RobotOpt = "go2",
     alias: Annotated[str, typer.Option("--alias", help="registered version: latest or seed<k>")] = "latest",
+    profile: LLProfileOpt = "default",
     out: Annotated[
-        Path | None, typer.Option("--out", help="folder (default: reports/lowlevel-ROBOT)")
+        Path | None,
+        typer.Option(
+            "--out",
+            help="folder (default: reports/lowlevel-ROBOT, other profiles reports/lowlevel-ROBOT-PROFILE)",
+        ),
     ] = None,
+    force: Annotated[
+        bool,
+        typer.Option("--force", help="replace a report in --out of another profile or of a better policy"),
+    ] = False,
     episodes: Annotated[int, typer.Option("--episodes", min=1, help="evaluation episodes")] = 256,
     seconds: Annotated[float, typer.Option("--seconds", help="episode length (s)")] = 20.0,
     seed: Annotated[int, typer.Option("--seed", help="command sampling seed")] = 0,
@@ -649,9 +737,9 @@ def lowlevel_report(
     from caiman.lowlevel.report import write_lowlevel_report
     from caiman.lowlevel.spec import load_lowlevel
 
-    load_lowlevel(robot)
+    load_lowlevel(robot, profile)
     readme = write_lowlevel_report(
-        robot, out or Path("reports") / f"lowlevel-{robot}", alias, episodes, seconds, seed, threads
+        robot, out, alias, episodes, seconds, seed, threads, profile=profile, force=force
     )
     typer.echo(
         f"wrote {readme.parent}/ (README.md, policy.pt, spec.json, history.csv, eval.json, curves.png)"

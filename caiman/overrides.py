@@ -8,7 +8,8 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from caiman.errors import SpecError, from_validation_error
+from caiman.catalog import DuplicateKeyError, parse_yaml
+from caiman.errors import SpecError, close_match, from_validation_error
 
 SECTIONS = ("task", "method", "train")
 
@@ -23,7 +24,9 @@ def parse_set_args(items: list[str], source: str = "--set") -> dict[str, Any]:
         if not sep or not key:
             raise SpecError(flag, "expected key=value with a dotted key, e.g. train.num_envs=64")
         try:
-            value = yaml.safe_load(raw) if raw.strip() else ""
+            value = parse_yaml(raw) if raw.strip() else ""
+        except DuplicateKeyError as exc:
+            raise SpecError(flag, f"duplicate key {exc.key!r} in the value", key) from None
         except yaml.YAMLError as exc:
             raise SpecError(flag, f"value is not valid YAML: {str(exc).splitlines()[0]}", key) from None
         for other in out:
@@ -68,7 +71,9 @@ def _set_path(data: dict, parts: list[str], value: Any, source: str, full: str) 
             raise SpecError(source, "cannot set a field inside a non-mapping value", full)
         if part not in node:
             allowed = ", ".join(sorted(node)) if node else "none"
-            raise SpecError(source, f"unknown field {part!r}; allowed: {allowed}", full)
+            guess = close_match(part, list(node))
+            hint = f"; did you mean {guess!r}?" if guess else ""
+            raise SpecError(source, f"unknown field {part!r}; allowed: {allowed}{hint}", full)
         if last:
             node[part] = value
         else:

@@ -6,21 +6,110 @@ A RunSpec is the unit of work: one (task, method, train, seed, profile), hashed 
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import itertools
 import json
 import math
-from typing import Annotated, Any, Literal
+import os
+import types
+from pathlib import Path
+from typing import Annotated, Any, ClassVar, Literal, Union, get_args, get_origin
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+from caiman.errors import SpecError
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 PositiveInt = Annotated[int, Field(gt=0)]
 
+# Size bounds: far above any sensible run, low enough that no single field asks for an absurd
+# allocation; the run's estimated memory as a whole is checked as well (see `memory_problem`).
+MAX_ENVS = 1 << 20  # parallel simulations (training or evaluation)
+MAX_STEPS = 100_000  # HL steps per env per PPO iteration
+MAX_ITERATIONS = 10_000_000  # PPO iterations
+MAX_EPISODES = 10_000_000  # evaluation episodes
+MAX_WIDTH = 8192  # units of one hidden layer
+MAX_LAYERS = 16  # hidden layers of one MLP
+MAX_K = 4096  # CAI samples per state (its memory grows with K^2)
+MAX_TRANSITIONS = 100_000_000  # replay buffer capacity / dynamics batch size
+MEMORY_SHARE = 0.75  # the most of physical memory (or the cgroup's limit) a run's estimate may take
+MEMORY_ENV = "CAIMAN_MAX_MEMORY_GB"  # replaces that limit (GiB; inf: none)
+HiddenDims = Annotated[
+    list[Annotated[int, Field(gt=0, le=MAX_WIDTH)]],
+    Field(max_length=MAX_LAYERS, description=f"hidden layer sizes: at most {MAX_LAYERS} of 1..{MAX_WIDTH}"),
+]
+
+
+def _bare(annotation: Any) -> Any:
+    while get_origin(annotation) is Annotated:
+        annotation = get_args(annotation)[0]
+    return annotation
+
+
+def _union_members(annotation: Any) -> tuple | None:
+    return get_args(annotation) if get_origin(annotation) in (Union, types.UnionType) else None
+
+
+def _wants_number(annotation: Any) -> bool:
+    """Whether a field of this type takes an int or a float, and no bool (pydantic would coerce one)."""
+    members = [_bare(m) for m in (_union_members(_bare(annotation)) or (annotation,))]
+    return any(m in (int, float) for m in members) and not any(m is bool or m is Any for m in members)
+
+
+def _bool_at(annotation: Any, value: Any, where: str = "") -> str | None:
+    """Where in `value` a bool stands for a number of `annotation` ('' for `value` itself), or None."""
+    annotation = _bare(annotation)
+    if isinstance(value, bool):
+        return where if _wants_number(annotation) else None
+    members = _union_members(annotation)
+    if members is not None:
+        return next((w for m in members if (w := _bool_at(m, value, where)) is not None), None)
+    origin, args = get_origin(annotation), get_args(annotation)
+    if isinstance(value, dict) and origin is dict and len(args) == 2:
+        items = [(f"{where}.{k}" if where else str(k), args[1], v) for k, v in value.items()]
+    elif isinstance(value, list | tuple) and origin in (list, tuple) and args:
+        kinds = args if origin is tuple and args[-1] is not Ellipsis else itertools.repeat(args[0])
+        items = [(f"{where}[{i}]", t, v) for i, (t, v) in enumerate(zip(kinds, value, strict=False))]
+    else:
+        return None
+    return next((w for at, t, v in items if (w := _bool_at(t, v, at)) is not None), None)
+
+
+BOOL_NOT_NUMBER = "Input should be a number, not a boolean (YAML reads true/false/yes/no/on/off as booleans)"
+
+
+def reject_bool_numbers(cls: type[BaseModel], data: Any) -> Any:
+    """Model before-validator: a bool (YAML true/false/yes/no/on/off) where an int or a float is
+    expected is an error, where pydantic's lax mode would take it as 1 or 0. Model-level (a field
+    before-validator is not allowed on a union's discriminator): the error's ctx names the field
+    (`field`, e.g. size[1]), which caiman.errors.from_validation_error appends to the path."""
+    if isinstance(data, dict):
+        for name, field in cls.model_fields.items():
+            if name in data and (where := _bool_at(field.annotation, data[name], name)) is not None:
+                raise PydanticCustomError(
+                    "bool_not_number", "{field}: {problem}", {"field": where, "problem": BOOL_NOT_NUMBER}
+                )
+    return data
+
 
 class Strict(BaseModel):
-    """Base: unknown fields are errors, instances are frozen, numbers are not coerced from strings."""
+    """Base: unknown fields are errors, instances are frozen, numbers are not coerced from strings.
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False, validate_default=True)
+    `hash_neutral` maps a field added after runs were made to the value that reproduces the
+    behaviour before it existed: at that value the field is left out of the content hash, so
+    earlier runs keep their identity; any other value (the new default included) is hashed.
+    """
+
+    # allow_inf_nan=False: NaN and +-inf (YAML .nan/.inf, "nan" strings) are errors in every float field
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, strict=False, validate_default=True, allow_inf_nan=False
+    )
+    hash_neutral: ClassVar[dict[str, Any]] = {}
+
+    # bools are not numbers in any int or float field (lax mode alone would read true as 1)
+    _no_bool_numbers = model_validator(mode="before")(reject_bool_numbers)
 
 
 def _check_range(value: tuple[float, float]) -> tuple[float, float]:
@@ -62,6 +151,18 @@ class ObjectSpec(Strict):
     rolling_friction: Annotated[float, Field(ge=0)] = Field(
         default=0.03, description="cart only: resistance coefficient along the wheels' rolling direction (-)"
     )
+    ground_friction: Literal["isotropic", "axis_aligned"] = Field(
+        default="isotropic",
+        description=(
+            "box only: shape of the set of ground-friction forces (magnitude mu*m*g, N). isotropic: mu*m*g "
+            "against a slide at any heading (6 frictionloss rows 30 deg apart, a regular 12-gon within 3.5 % "
+            "of a circle); axis_aligned: mu*m*g on the world x and y slide joints, a square, so a box sliding "
+            "at 45 deg to the axes meets sqrt(2) times the force (the model before this field existed)"
+        ),
+    )
+
+    # runs made before ground_friction existed used the axis-aligned model: leave that value out of hashes
+    hash_neutral: ClassVar[dict[str, Any]] = {"ground_friction": "axis_aligned"}
 
 
 class WallSpec(Strict):
@@ -181,9 +282,11 @@ class RNDSettings(Strict):
     """Random network distillation (rsl-rl's RND extension)."""
 
     learning_rate: PositiveFloat = Field(default=1e-3, description="predictor learning rate (-)")
-    num_outputs: PositiveInt = Field(default=16, description="embedding size (-)")
-    predictor_hidden_dims: list[PositiveInt] = Field(default_factory=lambda: [64, 64])
-    target_hidden_dims: list[PositiveInt] = Field(default_factory=lambda: [64, 64])
+    num_outputs: PositiveInt = Field(
+        default=16, le=MAX_WIDTH, description=f"embedding size, at most {MAX_WIDTH} (-)"
+    )
+    predictor_hidden_dims: HiddenDims = Field(default_factory=lambda: [64, 64])
+    target_hidden_dims: HiddenDims = Field(default_factory=lambda: [64, 64])
     state_normalization: bool = True
     reward_normalization: bool = False
 
@@ -198,7 +301,13 @@ class MethodSpec(Strict):
     dynamics: Literal["kinematic", "learned", "residual"] | None = Field(
         default=None, description="CAI only: prior alone, MLP alone, or prior + residual MLP"
     )
-    K: int = Field(default=64, ge=2, description="CAI: number of sampled achievable velocities (-)")
+    K: int = Field(
+        default=64,
+        ge=2,
+        le=MAX_K,
+        description=f"CAI: number of sampled achievable velocities, 2..{MAX_K} (-); CAI holds num_envs x K^2 "
+        "distances, counted in the run's memory estimate",
+    )
     action_deviation: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = Field(
         default=(0.3, 0.3, 0.4), description="CAI: half-widths around the current velocity (m/s, m/s, rad/s)"
     )
@@ -255,44 +364,245 @@ class PPOSpec(Strict):
 class NetworkSpec(Strict):
     """Actor and critic MLPs."""
 
-    actor_hidden_dims: list[PositiveInt] = Field(default_factory=lambda: [128, 128, 128])
-    critic_hidden_dims: list[PositiveInt] = Field(default_factory=lambda: [128, 128, 128])
+    actor_hidden_dims: HiddenDims = Field(default_factory=lambda: [128, 128, 128])
+    critic_hidden_dims: HiddenDims = Field(default_factory=lambda: [128, 128, 128])
     activation: Literal["elu", "relu", "tanh"] = "elu"
+    obs_normalization: bool = Field(
+        default=True,
+        description="running mean/std normalisation of the actor's and critic's inputs (rsl-rl's "
+        "EmpiricalNormalization); Isaac Lab's navigation task has it off",
+    )
+
+    hash_neutral: ClassVar[dict[str, Any]] = {"obs_normalization": True}
+
+
+class ActionSpec(Strict):
+    """How the HL policy's Gaussian becomes a command, and what the action-rate penalty sees."""
+
+    bound: Literal["clip", "tanh"] = Field(
+        default="clip",
+        description="clip: an unbounded Gaussian mean, each sample clipped to the command limits L in "
+        "the env; tanh: the mean is L*tanh(mu/L) (inside the limits), samples still clipped",
+    )
+    rate_penalty_on: Literal["command", "action"] = Field(
+        default="command",
+        description="w3's |a - a_prev|^2 on the clipped command the env executed, or on the policy's "
+        "sampled action before clipping (Isaac Lab's action_rate_l2 uses the raw action)",
+    )
 
 
 class DynamicsTrainSpec(Strict):
     """Online training of the learned dynamics (residual or full MLP)."""
 
-    hidden_dims: list[PositiveInt] = Field(default_factory=lambda: [64, 64])
+    hidden_dims: HiddenDims = Field(default_factory=lambda: [64, 64])
     # [64, 64] and ReLU, not [128, 128] and ELU: CAI evaluates this MLP on N x K = 16k inputs per HL
     # step (cai_share 0.36 -> see `caiman bench cai`), and a planar object's residual is a smooth, low-
     # dimensional function. ReLU, not ELU: CAI evaluates this MLP on N x K = 16k inputs per HL step, where ELU's expm1 took a
     # third of the CAI estimate (profiled at 256 envs).
     activation: Literal["relu", "elu", "tanh"] = "relu"
     learning_rate: PositiveFloat = 1e-3
-    batch_size: PositiveInt = Field(default=1024, description="transitions per gradient step (-)")
+    batch_size: PositiveInt = Field(
+        default=1024,
+        le=MAX_TRANSITIONS,
+        description=f"transitions per gradient step, at most {MAX_TRANSITIONS:.0e} (-)",
+    )
     updates_per_iteration: Annotated[int, Field(ge=0)] = Field(
         default=4, description="gradient steps after each PPO iteration (-)"
     )
-    buffer_size: PositiveInt = Field(default=200_000, description="replay buffer capacity (transitions)")
+    buffer_size: PositiveInt = Field(
+        default=200_000,
+        le=MAX_TRANSITIONS,
+        description=f"replay buffer capacity, at most {MAX_TRANSITIONS:.0e}, allocated up front: 68 bytes each, "
+        "counted in the run's memory estimate (transitions)",
+    )
     warmup_transitions: Annotated[int, Field(ge=0)] = Field(
         default=2048, description="no training until the buffer holds this many (transitions)"
     )
+    output_init: Literal["zero", "default"] = Field(
+        default="zero",
+        description="the MLP's last layer at the start: zero (a fresh residual is the prior, a fresh "
+        "learned model predicts no motion and so a CAI of exactly 0) or PyTorch's default random init",
+    )
+
+    hash_neutral: ClassVar[dict[str, Any]] = {"output_init": "zero"}
 
 
 class TrainSpec(Strict):
     """The training budget of one run."""
 
-    iterations: PositiveInt = Field(default=1500, description="PPO iterations (-)")
-    steps_per_iteration: PositiveInt = Field(default=10, description="HL steps per env per iteration (-)")
-    num_envs: PositiveInt = Field(default=128, description="parallel training simulations (-)")
+    iterations: PositiveInt = Field(
+        default=1500, le=MAX_ITERATIONS, description=f"PPO iterations, at most {MAX_ITERATIONS:.0e} (-)"
+    )
+    steps_per_iteration: PositiveInt = Field(
+        default=10,
+        le=MAX_STEPS,
+        description=f"HL steps per env per iteration, at most {MAX_STEPS} (-); the rollout holds "
+        "num_envs x steps_per_iteration transitions, counted in the memory estimate",
+    )
+    num_envs: PositiveInt = Field(
+        default=128,
+        le=MAX_ENVS,
+        description=f"parallel training simulations, at most {MAX_ENVS} (-); the run's estimated memory "
+        f"(simulation, rollout, networks, CAI, replay buffer) must stay within {MEMORY_SHARE:.0%} of "
+        "physical memory (caiman.spec.memory_problem)",
+    )
     eval_interval: PositiveInt = Field(default=100, description="iterations between evaluations (-)")
-    eval_episodes: PositiveInt = Field(default=800, description="episodes per evaluation (-)")
-    eval_num_envs: PositiveInt = Field(default=200, description="parallel evaluation simulations (-)")
+    eval_episodes: PositiveInt = Field(
+        default=800, le=MAX_EPISODES, description=f"episodes per evaluation, at most {MAX_EPISODES:.0e} (-)"
+    )
+    eval_num_envs: PositiveInt = Field(
+        default=200,
+        le=MAX_ENVS,
+        description=f"parallel evaluation simulations, at most {MAX_ENVS} (-); counted in the memory estimate",
+    )
     checkpoint_interval: PositiveInt = Field(default=50, description="iterations between checkpoints (-)")
     ppo: PPOSpec = Field(default_factory=PPOSpec)
     policy: NetworkSpec = Field(default_factory=NetworkSpec)
+    action: ActionSpec = Field(default_factory=ActionSpec)
     dynamics: DynamicsTrainSpec = Field(default_factory=DynamicsTrainSpec)
+
+    hash_neutral: ClassVar[dict[str, Any]] = {"action": {"bound": "clip", "rate_penalty_on": "command"}}
+
+    @model_validator(mode="after")
+    def _fits_in_memory(self) -> TrainSpec:
+        problem = memory_problem(memory_estimate(self))
+        if problem:
+            raise PydanticCustomError("memory", "{problem}", {"problem": problem})
+        return self
+
+
+# --------------------------------------------------------------------------- memory
+
+# Simulation memory per env: MuJoCo state rows, bound fields and the env's own arrays. Measured
+# ~4 KiB per planar env (16384 envs, after a few steps); go2 (22 qpos, 18 qvel, the low-level MLP
+# run per env) assumed 4x that. Both doubled to stay on the high side.
+SIM_BYTES_PER_ENV = {"planar": 8 << 10, "go2": 32 << 10}
+_F32 = 4
+
+
+def _mlp_params(n_in: int, dims: list[int], n_out: int) -> int:
+    sizes = [n_in, *dims, n_out]
+    return sum((a + 1) * b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+
+
+def memory_estimate(
+    train: Any,
+    task: TaskSpec | None = None,
+    method: MethodSpec | None = None,
+    *,
+    robot: str | None = None,
+    obs: int | None = None,
+    actions: int = 3,
+) -> list[tuple[str, int, str]]:
+    """The bytes a run allocates that grow with its spec, by part: (part, bytes, what drives it).
+
+    On the high side (float32 tensors, every observation group stored in the rollout, a few
+    temporaries per tensor); fixed costs (the libraries, one MjData per thread) are left out.
+    Without a task and a method it counts the parts every run has (planar, no walls, no CAI, no
+    replay buffer), so a training budget refused alone would be refused in any run. `train` is a
+    TrainSpec or anything with its num_envs, steps_per_iteration, ppo and policy (the low level's, with
+    its robot, policy observation width `obs` and `actions`)."""
+    robot = robot or (task.robot if task is not None else "planar")
+    walls = len(task.walls) if task is not None else 0
+    n, t = train.num_envs, train.steps_per_iteration
+    n_eval = min(getattr(train, "eval_num_envs", 0), train.eval_episodes)
+    policy_in, full_in = obs or 17 + 3 * walls, 64 + 3 * walls
+    # per env step: policy, critic, state, object and full observations; action, mean, std; 6 scalars
+    per_step = 2 * policy_in + 12 + 2 + full_in + 3 * actions + 6
+    parts = [
+        (
+            "simulation",
+            (n + n_eval) * SIM_BYTES_PER_ENV.get(robot, SIM_BYTES_PER_ENV["go2"]),
+            f"num_envs={n}" + (f" + eval_num_envs={n_eval}" if n_eval else ""),
+        ),
+        ("rollout", n * t * per_step * _F32, f"num_envs x steps_per_iteration={t}"),
+    ]
+    minibatch = -(-n * t // train.ppo.num_mini_batches)
+    pol = train.policy
+    params = _mlp_params(policy_in, pol.actor_hidden_dims, actions) + _mlp_params(
+        policy_in, pol.critic_hidden_dims, 1
+    )
+    acts = minibatch * (sum(pol.actor_hidden_dims) + sum(pol.critic_hidden_dims) + 2 * policy_in)
+    cai = method is not None and method.bonus == "cai"
+    learned = cai and method.dynamics in ("learned", "residual")
+    if method is not None and method.bonus == "rnd":
+        r = method.rnd
+        params += _mlp_params(full_in, r.predictor_hidden_dims, r.num_outputs)
+        params += _mlp_params(full_in, r.target_hidden_dims, r.num_outputs)
+        acts += minibatch * (sum(r.predictor_hidden_dims) + sum(r.target_hidden_dims))
+    if learned:
+        d = train.dynamics
+        params += _mlp_params(32, d.hidden_dims, 2)
+        acts += d.batch_size * (sum(d.hidden_dims) + 32)
+    # parameters: weights, gradients and Adam's two moments; activations: output, pre-activation, gradient
+    parts.append(("networks", 4 * _F32 * params + 3 * _F32 * acts, "hidden dims, PPO mini-batch size"))
+    if cai:
+        k = method.K
+        nbytes = n * k * k * 4 * _F32  # the K x K distances of every env and three temporaries of that size
+        if learned:
+            nbytes += n * k * (2 * max(train.dynamics.hidden_dims, default=0) + 32) * _F32
+        parts.append(("CAI", nbytes, f"num_envs x method.K^2 = {n} x {k}^2"))
+    if learned:
+        size = train.dynamics.buffer_size
+        parts.append(("replay buffer", size * 17 * _F32, f"train.dynamics.buffer_size={size}"))
+    return parts
+
+
+def format_bytes(n: float) -> str:
+    units = ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB")
+    i = 0
+    while n >= 1024 and i < len(units) - 1:
+        n, i = n / 1024, i + 1
+    return f"{n:.0f} {units[i]}" if i == 0 else f"{n:.1f} {units[i]}"
+
+
+@functools.cache
+def physical_memory() -> int | None:
+    """Bytes of physical memory, or the cgroup's limit when lower; None where unknown."""
+    try:
+        total: int | None = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        total = None
+    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            text = Path(path).read_text().strip()
+        except OSError:
+            continue
+        if text.isdigit():
+            total = int(text) if total is None else min(total, int(text))
+    return total
+
+
+def memory_limit() -> tuple[float, str]:
+    """The most bytes a run's estimate may take, and where that limit comes from."""
+    raw = os.environ.get(MEMORY_ENV, "").strip()
+    if raw:
+        try:
+            gib = float(raw)
+        except ValueError:
+            gib = math.nan
+        if not gib > 0:
+            raise SpecError(MEMORY_ENV, f"expected a positive number of GiB (inf: no limit), got {raw!r}")
+        return gib * 2**30, f"{MEMORY_ENV}={raw}"
+    total = physical_memory()
+    if total is None:
+        return math.inf, "physical memory unknown"
+    return (
+        MEMORY_SHARE * total,
+        f"{MEMORY_SHARE:.0%} of {format_bytes(total)} physical memory; {MEMORY_ENV} overrides",
+    )
+
+
+def memory_problem(parts: list[tuple[str, int, str]]) -> str | None:
+    """Why a run with these parts (memory_estimate) does not fit, or None when it does."""
+    total = sum(nbytes for _, nbytes, _ in parts)
+    limit, where = memory_limit()
+    if total <= limit:
+        return None
+    ranked = sorted(parts, key=lambda p: -p[1])
+    big = [p for i, p in enumerate(ranked) if i == 0 or p[1] >= total / 10]  # the parts that matter
+    shown = ", ".join(f"{name} {format_bytes(nbytes)} ({why})" for name, nbytes, why in big)
+    return f"estimated memory {format_bytes(total)} is above the limit of {format_bytes(limit)} ({where}): {shown}"
 
 
 # --------------------------------------------------------------------------- experiment
@@ -404,14 +714,44 @@ class RunSpec(Strict):
             raise ValueError("residual_from needs a method with dynamics 'residual'")
         return self
 
+    @model_validator(mode="after")
+    def _fits_in_memory(self) -> RunSpec:
+        """The whole run's estimate (the task's robot and walls, the method's CAI and replay buffer):
+        a SpecError naming the run, since no single field or file is at fault."""
+        problem = memory_problem(memory_estimate(self.train, self.task, self.method))
+        if problem:
+            raise SpecError(f"{self.experiment}: {self.task.name} x {self.method.name}", problem)
+        return self
+
     @property
     def hash(self) -> str:
         """Stable content hash (12 hex digits) of everything that changes the run's result."""
-        return spec_hash(self.model_dump(mode="json", exclude={"experiment"}))
+        return spec_hash(hashed_dump(self, exclude={"experiment"}))
 
     @property
     def run_name(self) -> str:
         return f"{self.task.name}/{self.variant}/s{self.seed}"
+
+
+def hashed_dump(model: BaseModel, exclude: set[str] | None = None) -> dict[str, Any]:
+    """model_dump(mode="json") without the fields that sit at their hash-neutral (legacy) value."""
+    data = model.model_dump(mode="json", exclude=exclude)
+    _drop_neutral(model, data)
+    return data
+
+
+def _drop_neutral(model: Any, data: Any) -> None:
+    if isinstance(model, BaseModel) and isinstance(data, dict):
+        neutral = getattr(type(model), "hash_neutral", {})
+        for name in list(data):
+            value = getattr(model, name, None)
+            if name in neutral and data[name] == neutral[name]:
+                del data[name]
+            else:
+                _drop_neutral(value, data[name])
+    elif isinstance(model, (list, tuple)) and isinstance(data, list):
+        for item, dumped in zip(model, data, strict=False):
+            _drop_neutral(item, dumped)
 
 
 def spec_hash(data: Any) -> str:

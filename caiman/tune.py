@@ -38,12 +38,12 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from caiman.catalog import Catalog
+from caiman.catalog import Catalog, DuplicateKeyError, parse_yaml
 from caiman.errors import SpecError, from_validation_error
 from caiman.orchestrate.expand import expand
 from caiman.overrides import SECTIONS, apply
 from caiman.report.stats import normalised_auc
-from caiman.spec import RunSpec
+from caiman.spec import RunSpec, reject_bool_numbers
 
 TUNE_DIR = Path(".caiman") / "tune"
 OBJECTIVE_KEY = "tune/objective"
@@ -56,7 +56,8 @@ INTERMEDIATE_KEY = "tune/auc"
 class ParamSpec(BaseModel):
     """One distribution over a dotted spec path."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    _no_bool_numbers = model_validator(mode="before")(reject_bool_numbers)
 
     type: Literal["float", "log_float", "int", "categorical"]
     low: float | None = None
@@ -114,7 +115,8 @@ class ParamSpec(BaseModel):
 class SpaceSpec(BaseModel):
     """The search-space file."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    _no_bool_numbers = model_validator(mode="before")(reject_bool_numbers)
 
     tasks: list[str] | None = None
     methods: list[str] | None = None
@@ -153,7 +155,12 @@ def load_space(path: Path | str) -> SpaceSpec:
     if not path.is_file():
         raise SpecError(source, "search-space file not found")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = parse_yaml(path.read_text())
+    except UnicodeDecodeError:
+        raise SpecError(source, "not a text file (not UTF-8)") from None
+    except DuplicateKeyError as exc:
+        mark = exc.problem_mark
+        raise SpecError(source, f"line {mark.line + 1}, column {mark.column + 1}: {exc.problem}") from None
     except yaml.YAMLError as exc:
         raise SpecError(source, f"not valid YAML: {str(exc).splitlines()[0]}") from None
     if not isinstance(data, dict):

@@ -69,6 +69,39 @@ def test_user_registry_adds_and_shadows(cli, user_registry: Path, monkeypatch) -
     # a path to an experiment YAML works too
     res = cli("show", str(user_registry / "experiments" / "mine.yaml"))
     assert res.code == 0 and "near_target" in res.out
+    # a user task named like a built-in one shadows it, in built-in experiments too
+    monkeypatch.delenv("CAIMAN_REGISTRY")
+    builtin = _hashes(cli("show", "paper-fig4", "--task", "single_object", "--profile", "smoke"))
+    _write(
+        user_registry / "tasks" / "single_object.yaml",
+        {**task, "description": "mine, shadowing", "target": {"kind": "fixed", "xy": [2.5, 0.0]}},
+    )
+    shadowed = _hashes(
+        cli(
+            "--registry",
+            str(user_registry),
+            "show",
+            "paper-fig4",
+            "--task",
+            "single_object",
+            "--profile",
+            "smoke",
+        )
+    )
+    assert len(builtin) == len(shadowed) == 6 and not set(builtin) & set(shadowed)
+    listed = cli("--registry", str(user_registry), "list").out.splitlines()
+    assert [line.split()[1:] for line in listed if line.split()[:2] == ["task", "single_object"]] == [
+        ["single_object", "mine,", "shadowing"]
+    ]
+    from caiman.catalog import Catalog
+
+    assert Catalog([user_registry]).task("single_object").target.xy == (2.5, 0.0)
+    assert Catalog([]).task("single_object").target.xy != (2.5, 0.0)
+
+
+def _hashes(res) -> list[str]:
+    assert res.code == 0, res.err
+    return [line.split("│")[7].strip() for line in res.out.splitlines() if line.startswith("│")]
 
 
 PINNED = "seeds: [0]\ngroups:\n  - {{tasks: [single_wall_random_target], methods: [caiman], {pin}}}\n"
@@ -96,7 +129,7 @@ BAD_CASES = [
         "nested unknown field",
         {"tasks/broken.yaml": "@task:object.colour=red"},
         ["show", "exp.yaml"],
-        ["broken.yaml", "object.colour", "allowed: friction, kind, mass"],
+        ["broken.yaml", "object.colour", "allowed: friction, ground_friction, kind, mass"],
     ),
     (
         "out of range",

@@ -7,11 +7,13 @@ signals, disks and servers are the real thing (SIGKILL/SIGINT/SIGTERM, tmpfs mou
 
 from __future__ import annotations
 
+import os
 import random
 import signal
 import subprocess
 import sys
 import time
+import urllib.request
 from pathlib import Path
 
 import pytest
@@ -24,6 +26,7 @@ from .tracking import (
     assert_sweep_complete,
     caiman_cmd,
     remount,
+    run_checkpoint,
     sweep_workers,
     tmpfs,
     use_store,
@@ -138,6 +141,43 @@ def test_driver_signal_stops_cleanly_and_a_rerun_completes(tmp_path: Path, monke
     assert {r.run_id for r in runs} == {r.run_id for r in stopped}
 
 
+def test_workers_do_not_outlive_a_sigkilled_driver(tmp_path: Path, monkeypatch) -> None:
+    """SIGKILL gives the driver no chance to stop its workers: each notices the driver is gone,
+    marks its run FAILED "interrupted" and exits; the next sweep resumes both runs."""
+    cmd, _ = _setup(tmp_path, monkeypatch, iterations=150, eval_interval=50)
+    driver = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_until(lambda: _progress() >= 3, 240, "both runs' first checkpoints", every=0.1)
+        workers = sweep_workers(driver.pid)
+        assert len(workers) == 2
+        driver.kill()
+        driver.communicate(timeout=30)
+        wait_until(lambda: not any(_alive(w) for w in workers), 60, "the orphaned workers to exit")
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+            driver.wait()
+        for w in workers:
+            if _alive(w):
+                os.kill(w, signal.SIGKILL)
+    from caiman.track.query import experiment_runs
+
+    stopped = list(experiment_runs("faults").itertuples())
+    assert {r.status for r in stopped} == {"FAILED"} and all(r.iteration < 150 for r in stopped)
+    rerun = _sweep(cmd, "--retries", "0")
+    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    runs = assert_sweep_complete("faults", iterations=150, eval_interval=50)
+    assert {r.run_id for r in runs} == {r.run_id for r in stopped}
+
+
+def _alive(pid: int) -> bool:
+    """Whether `pid` runs (a zombie, dead but not yet reaped by its new parent, does not)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 @pytest.mark.soak
 def test_full_disk_keeps_the_last_checkpoint_and_a_rerun_completes(tmp_path: Path, monkeypatch) -> None:
     cmd, specs = _setup(tmp_path, monkeypatch, iterations=150, eval_interval=50)
@@ -165,7 +205,7 @@ def test_full_disk_keeps_the_last_checkpoint_and_a_rerun_completes(tmp_path: Pat
         from caiman.learn.trainer import load_checkpoint
 
         for spec in specs.values():
-            folder = disk / spec.hash
+            folder = run_checkpoint(disk, spec.hash).parent
             assert not list(folder.glob(".checkpoint.pt.tmp*"))  # the half-written file was removed
             kept = load_checkpoint(folder / "checkpoint.pt")  # the previous checkpoint still loads
             assert kept["iteration"] % 3 == 0 and 3 <= kept["iteration"] < 150
@@ -205,15 +245,15 @@ def test_tracking_server_that_goes_away_and_comes_back(tmp_path: Path, monkeypat
     try:
         wait_until(lambda: _progress() >= 3, 240, "both runs' first checkpoints", every=0.2)
         server.stop(signal.SIGKILL)
-        down = time.monotonic()
         time.sleep(4)
+        with pytest.raises(OSError):  # the server really is away during the gap ...
+            urllib.request.urlopen(f"{server.url}/health", timeout=2)  # noqa: S310 (loopback)
+        assert driver.poll() is None  # ... while the sweep is still training through it
         server.start()
-        gap = time.monotonic() - down
         out, err = driver.communicate(timeout=300)
         assert driver.returncode == 0, out + err
         assert "2 runs: 2 finished" in out
         assert_sweep_complete("faults", iterations=120, eval_interval=40)
-        assert gap > 4
     finally:
         if driver.poll() is None:
             driver.kill()

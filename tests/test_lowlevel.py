@@ -3,6 +3,7 @@ that measurably improves tracking, checkpoint resume, TorchScript export, evalua
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -72,6 +73,7 @@ def test_shipped_spec_and_profile() -> None:
     assert set(s.rewards.weights) <= set(REWARD_TERMS) and s.rewards.weights["track_lin_vel_xy_exp"] > 0
     smoke = load_lowlevel("go2", "smoke")
     assert smoke.profile == "smoke" and smoke.train.num_envs == 32 and smoke.train.iterations == 30
+    assert smoke.model_name == "lowlevel-go2-smoke"  # never lowlevel-go2, the model a Go2 run loads
     # the identity leaves out iterations (a run can be extended) but not what changes the result
     assert load_lowlevel("go2", None, {"train.iterations": 7}).hash == s.hash
     assert load_lowlevel("go2", None, {"seed": 1}).hash != s.hash
@@ -333,7 +335,9 @@ def test_evaluate_reports_rms_per_axis_and_fall_rate(spec: LowLevelSpec) -> None
 
 def test_mlflow_sink_and_model_registry(tmp_path: Path, monkeypatch, spec: LowLevelSpec) -> None:
     use_store(tmp_path, monkeypatch)
+    from caiman.lowlevel.policy import load_lowlevel_policy
     from caiman.lowlevel.train import MlflowLowLevelSink, resolve_lowlevel
+    from caiman.track.registry import register_version
     from caiman.track.store import client
 
     sink = MlflowLowLevelSink.open(spec)
@@ -342,9 +346,11 @@ def test_mlflow_sink_and_model_registry(tmp_path: Path, monkeypatch, spec: LowLe
     history = c.get_metric_history(sink.run_id, "tracking/rms_vx")
     assert [m.step for m in history] == [1, 2]
     assert c.get_run(sink.run_id).info.status == "FINISHED"
-    mv = c.get_model_version_by_alias("lowlevel-go2", f"seed{spec.seed}")
+    # a smoke-profile policy is a version of lowlevel-go2-smoke, and lowlevel-go2 does not exist
+    mv = c.get_model_version_by_alias("lowlevel-go2-smoke", f"seed{spec.seed}")
     assert str(mv.version) == "1" and mv.run_id == sink.run_id
-    version, path = resolve_lowlevel("go2")
+    assert c.search_model_versions("name = 'lowlevel-go2'") == []
+    version, path = resolve_lowlevel("go2", profile="smoke")
     assert version == "1" and path.is_file()
     x = torch.randn(5, 48)
     assert torch.equal(torch.jit.load(str(path))(x), torch.jit.load(str(result.policy))(x))
@@ -352,6 +358,135 @@ def test_mlflow_sink_and_model_registry(tmp_path: Path, monkeypatch, spec: LowLe
     again = MlflowLowLevelSink.open(spec)
     assert again.run_id == sink.run_id
     train_lowlevel(spec, tmp_path / "work", sink=again, nthread=1)
-    assert len(c.search_model_versions("name = 'lowlevel-go2'")) == 1
-    with pytest.raises(SpecError, match=r"lowlevel-go2@seed9"):
-        resolve_lowlevel("go2", "seed9")
+    assert len(c.search_model_versions("name = 'lowlevel-go2-smoke'")) == 1
+    with pytest.raises(SpecError, match=r"lowlevel-go2-smoke@seed9"):
+        resolve_lowlevel("go2", "seed9", "smoke")
+    # a store written before the names were profile-scoped holds the smoke version as lowlevel-go2:
+    # the default lookup skips it, and an alias naming it is refused
+    tags = {"caiman.hash": spec.hash, "caiman.seed": "0", "caiman.profile": "smoke"}
+    assert register_version(c, sink.run_id, "lowlevel-go2", "policy", tags, 0, "old") == "1"
+    with pytest.raises(SpecError, match=r"no registered model lowlevel-go2@latest.*--profile P"):
+        resolve_lowlevel("go2")
+    with pytest.raises(SpecError, match=r"no low-level policy: CAIMAN_LOWLEVEL_POLICY is not set"):
+        load_lowlevel_policy()
+    with pytest.raises(SpecError, match=r"lowlevel-go2@seed0 is version 1 with caiman.profile='smoke'"):
+        resolve_lowlevel("go2", "seed0")
+
+
+# --------------------------------------------------------------------------- profiles apart
+
+
+@pytest.fixture(scope="module")
+def two_profiles(tmp_path_factory, spec: LowLevelSpec) -> Path:
+    """A store holding a tiny default-profile LL policy (lowlevel-go2) and, trained after it (the
+    newest), a tiny smoke-profile one: the README's `caiman lowlevel train --profile smoke` on top of
+    the shipped policy. Returns the store's folder (policies in work-default/, work-smoke/)."""
+    from caiman.lowlevel.train import MlflowLowLevelSink
+
+    folder = tmp_path_factory.mktemp("two-profiles")
+    default = load_lowlevel("go2", None, {**TINY, "seed": 1})  # seed 1: other weights than the smoke one's
+    assert default.profile == "default" and default.hash != spec.hash
+    with pytest.MonkeyPatch.context() as mp:
+        use_store(folder, mp)
+        for s, work in ((default, "work-default"), (spec, "work-smoke")):
+            train_lowlevel(s, folder / work, sink=MlflowLowLevelSink.open(s), nthread=1)
+    return folder
+
+
+def same_policy(a: Path, b: Path) -> bool:
+    x = torch.randn(7, 48, generator=torch.Generator().manual_seed(0))
+    return torch.equal(torch.jit.load(str(a))(x), torch.jit.load(str(b))(x))
+
+
+def test_a_smoke_policy_never_becomes_the_go2_default(
+    two_profiles: Path, tmp_path: Path, monkeypatch
+) -> None:
+    """The lookup of a Go2 HL run (no CAIMAN_LOWLEVEL_POLICY) finds the default-profile policy, though
+    the smoke one was registered after it; the smoke one is there by its own name."""
+    from caiman.lowlevel.policy import load_lowlevel_policy, pin_lowlevel_policy
+    from caiman.lowlevel.train import resolve_lowlevel
+
+    use_store(two_profiles, monkeypatch, copy=False)
+    monkeypatch.delenv("CAIMAN_LOWLEVEL_POLICY", raising=False)
+    _, ll_spec, source = load_lowlevel_policy()
+    assert source == "lowlevel-go2 version 1" and ll_spec.profile == "default"
+    pinned = pin_lowlevel_policy(tmp_path / "pin")  # what a Go2 training run keeps
+    assert (tmp_path / "pin" / "source.txt").read_text().strip() == "lowlevel-go2 version 1"
+    assert same_policy(pinned, two_profiles / "work-default" / "policy.pt")
+    assert not same_policy(pinned, two_profiles / "work-smoke" / "policy.pt")
+    version, smoke = resolve_lowlevel("go2", profile="smoke")
+    assert version == "1" and same_policy(smoke, two_profiles / "work-smoke" / "policy.pt")
+
+
+def test_a_report_never_replaces_another_profiles_report(
+    two_profiles: Path, tmp_path: Path, monkeypatch, cli
+) -> None:
+    from caiman.lowlevel.report import write_lowlevel_report
+
+    use_store(two_profiles, monkeypatch, copy=False)
+    monkeypatch.chdir(tmp_path)
+    rep = tmp_path / "rep"
+    short = {"episodes": 2, "seconds": 2.0}
+    write_lowlevel_report("go2", rep, **short)  # the default profile's report (the committed one)
+    before = {p.name: p.read_bytes() for p in rep.iterdir()}
+    assert json.loads(before["spec.json"])["profile"] == "default"
+    with pytest.raises(SpecError) as exc:
+        write_lowlevel_report("go2", rep, **short, profile="smoke")
+    text = str(exc.value)
+    assert "\n" not in text and text.startswith(f"--out: {rep} holds the report of a go2 default-profile"), (
+        text
+    )
+    assert "--force" in text and "reports/lowlevel-go2-smoke" in text, text
+    assert {p.name: p.read_bytes() for p in rep.iterdir()} == before  # nothing written
+    # the same policy again (a fresh evaluation) may replace its own report
+    write_lowlevel_report("go2", rep, episodes=3, seconds=2.0)
+    assert json.loads((rep / "eval.json").read_text())["evaluation"]["episodes"] == 3
+    # --force replaces it
+    readme = write_lowlevel_report("go2", rep, **short, profile="smoke", force=True)
+    assert json.loads((rep / "spec.json").read_text())["profile"] == "smoke"
+    assert readme.read_text().startswith("# lowlevel-go2-smoke version 1\n")
+    assert "`caiman lowlevel report --robot go2 --profile smoke --out " in readme.read_text()
+    # and the CLI says so in one line, exit code 2, before writing anything
+    before = {p.name: p.read_bytes() for p in rep.iterdir()}
+    res = cli("lowlevel", "report", "--episodes", "2", "--seconds", "2", "--out", str(rep))
+    assert res.code == 2 and len(res.err.strip().splitlines()) == 1, res.err
+    assert "holds the report of a go2 smoke-profile policy" in res.err and "--force" in res.err
+    assert {p.name: p.read_bytes() for p in rep.iterdir()} == before
+
+
+def test_a_smoke_report_goes_to_its_own_folder(two_profiles: Path, tmp_path: Path, monkeypatch) -> None:
+    from caiman.lowlevel.report import default_report_folder, write_lowlevel_report
+
+    assert default_report_folder("go2") == Path("reports/lowlevel-go2")  # the committed report
+    assert default_report_folder("go2", "smoke") == Path("reports/lowlevel-go2-smoke")
+    use_store(two_profiles, monkeypatch, copy=False)
+    monkeypatch.chdir(tmp_path)
+    readme = write_lowlevel_report("go2", None, episodes=2, seconds=2.0, profile="smoke")
+    assert readme == Path("reports/lowlevel-go2-smoke/README.md") and readme.is_file()
+    assert [p.name for p in (tmp_path / "reports").iterdir()] == ["lowlevel-go2-smoke"]
+
+
+def test_a_report_is_replaced_only_by_a_policy_no_worse(tmp_path: Path) -> None:
+    from caiman.lowlevel.evaluate import LowLevelEval
+    from caiman.lowlevel.report import replace_refusal
+
+    def ev(rms: float, fall: float) -> LowLevelEval:
+        return LowLevelEval(
+            {a: rms for a in ("vx", "vy", "wz")}, {a: 0.5 for a in ("vx", "vy", "wz")}, fall, 8, 2.0
+        )
+
+    rep, new = tmp_path / "rep", tmp_path / "new.pt"
+    new.write_bytes(b"new policy")
+    assert replace_refusal(rep, "go2", "default", new, ev(1.0, 1.0)) is None  # no folder
+    rep.mkdir()
+    (rep / "README.md").write_text("# my notes\n")
+    assert "without a readable spec.json" in replace_refusal(rep, "go2", "default", new)
+    (rep / "spec.json").write_text(json.dumps({"robot": "go2", "profile": "default"}))
+    (rep / "policy.pt").write_bytes(b"old policy")
+    (rep / "eval.json").write_text(json.dumps({"evaluation": {**vars(ev(0.05, 0.0))}}))
+    assert replace_refusal(rep, "go2", "default", new) is None  # decided after the evaluation
+    reason = replace_refusal(rep, "go2", "default", new, ev(0.5, 0.0))
+    assert reason.startswith("holds the report of a better policy (meets 4 of 4 targets"), reason
+    assert replace_refusal(rep, "go2", "default", new, ev(0.04, 0.0)) is None
+    assert replace_refusal(rep, "go2", "default", rep / "policy.pt", ev(0.5, 0.5)) is None  # same file
+    assert "smoke-profile" in replace_refusal(rep, "go2", "smoke", new, ev(0.01, 0.0))

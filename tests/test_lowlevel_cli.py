@@ -29,18 +29,26 @@ def test_train_registers_the_policy_and_eval_reads_it(cli, tmp_path: Path, monke
     uri = use_store(tmp_path, monkeypatch)
     res = cli("lowlevel", "train", "--profile", "smoke", "--set", "train.iterations=3")
     assert res.code == 0, res.err
-    assert "FINISHED lowlevel-go2" in res.out and "falls" in res.out
+    assert "FINISHED lowlevel-go2-smoke " in res.out and "falls" in res.out
     c = MlflowClient(tracking_uri=uri, registry_uri=uri)
-    (version,) = c.search_model_versions("name = 'lowlevel-go2'")
-    assert int(version.version) == 1
-    assert int(c.get_model_version_by_alias("lowlevel-go2", "seed0").version) == 1
+    # a smoke policy has its own registered model: lowlevel-go2, what a Go2 run loads, stays empty
+    (version,) = c.search_model_versions("name = 'lowlevel-go2-smoke'")
+    assert int(version.version) == 1 and c.search_model_versions("name = 'lowlevel-go2'") == []
+    assert int(c.get_model_version_by_alias("lowlevel-go2-smoke", "seed0").version) == 1
     res = cli("lowlevel", "eval", "--episodes", "4", "--seconds", "2")
+    assert res.code == 2 and "no registered model lowlevel-go2@latest" in res.err
+    res = cli("lowlevel", "eval", "--profile", "smoke", "--episodes", "4", "--seconds", "2")
     assert res.code == 0, res.err
-    assert "lowlevel-go2 version 1: 4 episodes of 2 s" in res.out
+    assert "lowlevel-go2-smoke version 1: 4 episodes of 2 s" in res.out
     assert all(f"{axis}: tracking RMS" in res.out for axis in ("vx", "vy", "wz"))
 
+    # the README's order: train at the smoke profile, then `caiman lowlevel report --robot go2`
+    # leaves the committed-report folder alone
+    res = cli("lowlevel", "report", "--episodes", "4", "--seconds", "2")
+    assert res.code == 2 and "no registered model lowlevel-go2@latest" in res.err
+    assert not (tmp_path / "reports").exists()
     # the report: the registered policy and its spec, the history, a fresh evaluation, the README
-    res = cli("lowlevel", "report", "--episodes", "4", "--seconds", "2", "--out", "rep")
+    res = cli("lowlevel", "report", "--profile", "smoke", "--episodes", "4", "--seconds", "2", "--out", "rep")
     assert res.code == 0, res.err
     rep = tmp_path / "rep"
     assert {p.name for p in rep.iterdir()} == {
@@ -65,7 +73,25 @@ def test_train_registers_the_policy_and_eval_reads_it(cli, tmp_path: Path, monke
         (history["perf/collect_s"] + history["perf/learn_s"]).sum(), rel=1e-5
     )
     readme = (rep / "README.md").read_text()
-    assert "lowlevel-go2 version 1" in readme and f"{result['evaluation']['rms']['vx']:.3f}" in readme
+    assert readme.startswith("# lowlevel-go2-smoke version 1\n")
+    assert f"{result['evaluation']['rms']['vx']:.3f}" in readme
+    # a report of another profile's policy is refused in one line, and replaces it with --force
+    before = {p.name: p.read_bytes() for p in rep.iterdir()}
+    spec_json = json.loads((rep / "spec.json").read_text())
+    (rep / "spec.json").write_text(json.dumps({**spec_json, "profile": "default"}))
+    before["spec.json"] = (rep / "spec.json").read_bytes()
+    args = ("lowlevel", "report", "--profile", "smoke", "--episodes", "4", "--seconds", "2", "--out", "rep")
+    res = cli(*args)
+    assert res.code == 2 and len(res.err.strip().splitlines()) == 1, res.err
+    assert "holds the report of a go2 default-profile policy" in res.err and "--force" in res.err
+    assert {p.name: p.read_bytes() for p in rep.iterdir()} == before
+    res = cli(*args, "--force")
+    assert res.code == 0, res.err
+    assert json.loads((rep / "spec.json").read_text()) == spec_json
+    # without --out: reports/lowlevel-go2-smoke, never the committed reports/lowlevel-go2
+    res = cli("lowlevel", "report", "--profile", "smoke", "--episodes", "2", "--seconds", "2")
+    assert res.code == 0, res.err
+    assert [p.name for p in (tmp_path / "reports").iterdir()] == ["lowlevel-go2-smoke"]
     # the folder's policy runs the Go2 without the store
     from caiman.catalog import Catalog
     from caiman.sim import scene

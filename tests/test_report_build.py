@@ -15,6 +15,7 @@ from scipy import stats as sps
 from caiman.report import build_report, read_histories
 from caiman.report.figures import NO_RUNS_TEXT
 
+from .conftest import REPO
 from .test_report_helpers import PHASE_SECONDS, specs, use_registry, use_store, write_run
 
 CSVS = ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv")
@@ -258,3 +259,21 @@ def test_duplicate_runs_of_a_hash_prefer_the_finished_one(tmp_path, monkeypatch)
     assert result.finished == 1
     row = result.summary.iloc[0]
     assert (row.task, row.variant, row.final_mean) == (spec.task.name, spec.variant, 1.0)
+
+
+@pytest.mark.parametrize("experiment", ["paper-fig4", "paper-cart", "paper-transfer"])
+def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path, monkeypatch) -> None:
+    """The committed first-reproduction exports were made with the axis-aligned box friction: with
+    that override (hash-neutral) every run matches its spec and the tables come out byte-identical;
+    under the current default physics none does (a new sweep retrains every run)."""
+    monkeypatch.delenv("CAIMAN_REGISTRY", raising=False)
+    committed = REPO / "reports" / experiment
+    legacy = {"task.object.ground_friction": "axis_aligned"}
+    res = build_report(
+        experiment, None, tmp_path / "old", committed / "histories.csv", render_tasks=False, overrides=legacy
+    )
+    assert res.finished == res.expected
+    for name in ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv"):
+        assert (tmp_path / "old" / name).read_bytes() == (committed / name).read_bytes(), name
+    now = build_report(experiment, None, tmp_path / "new", committed / "histories.csv", render_tasks=False)
+    assert now.finished == 0

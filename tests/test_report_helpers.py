@@ -110,8 +110,9 @@ def write_run(
             Metric("progress/iteration", float(step), 1000 + i, step),
             *(Metric(key, seconds, 1000 + i, step) for key, seconds in PHASE_SECONDS.items()),
         ]
-    if progress is not None:
-        metrics.append(Metric("progress/iteration", float(progress), 5000, progress))
+    # as a real run logs it: a progress marker at every iteration trained, not only at evaluations
+    top = progress if progress is not None else max(steps, default=-1)
+    metrics += [Metric("progress/iteration", float(it), 5000, it) for it in range(top + 1) if it not in steps]
     if metrics:
         client.log_batch(run.info.run_id, metrics=metrics)
     if status != "RUNNING":

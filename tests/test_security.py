@@ -8,6 +8,7 @@ import ast
 import os
 from pathlib import Path
 
+import pytest
 import torch
 import yaml
 
@@ -37,6 +38,24 @@ def _calls(tree: ast.AST):
             yield node
 
 
+def _safe_yaml_load(call: ast.Call) -> bool:
+    """yaml.load(..., Loader=UniqueKeyLoader): the catalog's loader, a SafeLoader (checked below)."""
+    loader = {k.arg: k.value for k in call.keywords}.get("Loader")
+    return (
+        isinstance(call.func, ast.Attribute)
+        and isinstance(loader, ast.Name)
+        and loader.id == "UniqueKeyLoader"
+    )
+
+
+def test_the_catalogs_yaml_loader_is_safe() -> None:
+    from caiman.catalog import UniqueKeyLoader, parse_yaml
+
+    assert issubclass(UniqueKeyLoader, yaml.SafeLoader)
+    with pytest.raises(yaml.YAMLError):  # no python/object tags, as with safe_load
+        parse_yaml("!!python/object/apply:os.system ['true']")
+
+
 def test_the_package_has_no_call_that_runs_data_as_code() -> None:
     found = []
     for path in sorted((REPO / "caiman").rglob("*.py")):
@@ -46,7 +65,7 @@ def test_the_package_has_no_call_that_runs_data_as_code() -> None:
             if isinstance(fn, ast.Name) and fn.id in FORBIDDEN_CALLS:
                 found.append(f"{where} {fn.id}()")
             if isinstance(fn, ast.Attribute) and isinstance(fn.value, ast.Name):
-                if (fn.value.id, fn.attr) in FORBIDDEN_ATTRS:
+                if (fn.value.id, fn.attr) in FORBIDDEN_ATTRS and not _safe_yaml_load(call):
                     found.append(f"{where} {fn.value.id}.{fn.attr}()")
                 if (fn.value.id, fn.attr) == ("torch", "load"):
                     weights_only = {k.arg: k.value for k in call.keywords}.get("weights_only")
@@ -85,16 +104,23 @@ class _Payload:
 
 
 def test_a_tampered_checkpoint_is_refused_not_executed(cli, tmp_path: Path, monkeypatch) -> None:
-    """A checkpoint.pt in the run's folder that carries a pickled call: resuming refuses to load it."""
+    """A checkpoint.pt in the run's folder that carries a pickled call: resuming refuses to load it
+    (never runs it), says so in one line, sets it aside and trains the run afresh."""
+    from caiman.orchestrate.execute import run_workdir
+    from caiman.track.run import RunTracker
+
     use_store(tmp_path, monkeypatch)
     marker = tmp_path / "pwned"
     run = resolve_single(Catalog([]), "single_object", "heuristics", 0, "smoke", {})
-    folder = tmp_path / ".caiman" / "runs" / run.hash
+    tracker = RunTracker.open(run, gifs=False)
+    tracker.fail("stopped")
+    folder = run_workdir(run.hash, tracker.run_id)
     folder.mkdir(parents=True)
     torch.save({"iteration": 3, "alg": _Payload(marker)}, folder / "checkpoint.pt")
     res = cli("run", "--task", "single_object", "--method", "heuristics", "--profile", "smoke")
-    assert res.code == 1 and not marker.exists(), (res.out, res.err)
-    assert "Weights only load failed" in res.out + res.err
+    assert res.code == 0 and not marker.exists(), (res.out, res.err)
+    assert "the safe loader refused it" in res.err and "weights_only" not in res.out + res.err
+    assert (folder / "checkpoint.pt.damaged").is_file()
 
 
 def test_a_model_version_outside_the_store_is_refused(cli, tmp_path: Path, monkeypatch) -> None:

@@ -30,6 +30,19 @@ def test_the_shipped_policy_tracks_commands_without_falling() -> None:
     assert ev.fall_rate * ev.episodes <= 1  # at most one of 32 episodes; the target is 1% over 20 s
 
 
+def test_the_shipped_report_is_the_default_profiles_and_guarded() -> None:
+    """The committed report is of a default-profile policy, and a report of another profile's policy
+    may not replace it (caiman.lowlevel.report.replace_refusal) without --force."""
+    from caiman.lowlevel.report import default_report_folder, replace_refusal
+
+    folder = SHIPPED.parent
+    assert spec_beside(SHIPPED).profile == "default"
+    assert (folder / "README.md").read_text().startswith("# lowlevel-go2 version ")
+    assert folder.relative_to(folder.parents[1]) == default_report_folder("go2")
+    reason = replace_refusal(folder, "go2", "smoke", SHIPPED)
+    assert reason is not None and "default-profile" in reason, reason
+
+
 def test_the_scripted_pusher_pushes_with_the_go2(monkeypatch) -> None:
     monkeypatch.setenv(POLICY_ENV, str(SHIPPED))
     task = Catalog().task("single_object").model_copy(update={"robot": "go2"})

@@ -200,3 +200,23 @@ def test_works_with_rsl_rl_ppo_runner(task) -> None:
     runner = OnPolicyRunner(env, cfg, log_dir=None, device="cpu")
     runner.learn(num_learning_iterations=2)
     assert int(env.episode_length_buf.max()) == 8
+
+
+def test_state_dict_resumes_exactly_with_randomised_mass_and_friction(task) -> None:
+    acts = actions(3, 12)
+    a = PushEnv(task, N, seed=5, nthread=1)
+    for x in acts[:6]:
+        a.step(x)
+    a.episode_length_buf[: N // 2] = (
+        a.max_episode_length - 3
+    )  # half the envs reset (and redraw) after resuming
+    state = a.state_dict()
+    b = PushEnv(task, N, seed=99, nthread=1)  # other masses and frictions until it loads the checkpoint
+    b.load_state_dict(state)
+    for field in ("body_mass", "dof_frictionloss", "tendon_frictionloss"):  # the isotropic box's rows
+        assert np.array_equal(a.batch.expand(field), b.batch.expand(field)), field
+    for x in acts[6:]:
+        ra, rb = a.step(x), b.step(x)
+        assert np.array_equal(ra[0]["full"].numpy(), rb[0]["full"].numpy())
+        assert np.array_equal(ra[2].numpy(), rb[2].numpy())
+    assert np.array_equal(a.object_friction, b.object_friction) and (a.episode_length_buf < 6).sum() == N // 2

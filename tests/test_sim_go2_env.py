@@ -299,7 +299,7 @@ def test_registered_policy_and_its_spec_are_used(tmp_path: Path, monkeypatch) ->
     monkeypatch.delenv(POLICY_ENV, raising=False)
     from caiman.lowlevel.train import MlflowLowLevelSink
 
-    spec = load_lowlevel("go2", "smoke", {**TINY, "train.iterations": 1})
+    spec = load_lowlevel("go2", None, {**TINY, "train.iterations": 1})
     train_lowlevel(spec, tmp_path / "work", sink=MlflowLowLevelSink.open(spec), nthread=1)
     task = go2_task("single_object")
     ll = make_lowlevel(task, scene.build_model(task))

@@ -1,4 +1,5 @@
-"""Planar physics: velocity tracking in the robot frame, pushing, walls, a flat box, the cart's asymmetry."""
+"""Planar physics: velocity tracking in the robot frame, pushing, walls, a flat box, the cart's asymmetry,
+the box's ground friction (isotropic, Coulomb, per-env randomisation, the legacy axis-aligned model)."""
 
 from __future__ import annotations
 
@@ -8,20 +9,21 @@ import pytest
 import torch
 
 from caiman.catalog import Catalog
-from caiman.sim import PushEnv
+from caiman.sim import PushEnv, scene
 from caiman.spec import TaskSpec
 
 FAR = np.array([-4.0, 4.0, 0.0])  # an object pose out of the robot's way
 
 
-def nominal(name: str) -> TaskSpec:
-    """A registry task without domain randomisation."""
+def nominal(name: str, **obj) -> TaskSpec:
+    """A registry task without domain randomisation, with these ObjectSpec fields changed."""
     task = Catalog().task(name)
     return task.model_copy(
         update={
             "randomization": task.randomization.model_copy(
                 update={"object_mass": None, "object_friction": None}
-            )
+            ),
+            "object": task.object.model_copy(update=obj),
         }
     )
 
@@ -119,16 +121,146 @@ def test_cart_moves_more_easily_along_its_wheels_than_sideways() -> None:
     assert y < 0.5 * x
 
 
-def test_domain_randomisation_sets_mass_and_friction_per_env() -> None:
-    task = Catalog().task("single_object")
-    env = PushEnv(task, 16, seed=3, nthread=1)
-    body = env.model.body("object").id
-    mass = env.batch.expand("body_mass")[:, body]
-    lo, hi = task.randomization.object_mass
-    assert np.all((mass >= lo) & (mass <= hi)) and mass.std() > 0.1
-    assert np.allclose(mass, env.object_mass)
-    fl = env.batch.expand("dof_frictionloss")[:, 3]
-    assert np.allclose(fl, env.object_friction * env.object_mass * 9.81)
+def slide(env: PushEnv, headings_deg, v0: float, seconds: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """Launch env i's box from the origin at v0 along headings_deg[i], robots out of the way; coast until
+    `seconds`. Returns the distance travelled and its direction minus the heading (deg), per env."""
+    h = np.radians(headings_deg)
+    env.place(np.arange(env.num_envs), robot=FAR, obj=np.zeros(3))
+    env._qvel[:, env._ov] = np.stack([v0 * np.cos(h), v0 * np.sin(h), np.zeros_like(h)], axis=1)
+    run(env, [0.0, 0.0, 0.0], round(seconds / env.task.hl_dt))
+    assert np.abs(env._qvel[:, env._ov]).max() < 1e-6  # stopped
+    p = env.object_pose()
+    return np.hypot(p[:, 0], p[:, 1]), np.degrees(np.arctan2(p[:, 1], p[:, 0])) - headings_deg
+
+
+# the brief's headings and some between the isotropic model's friction directions (every 30 deg)
+HEADINGS = np.array([0, 15, 30, 45, 60, 90, -15, -30, -45, -60, 7.5, 22.5, 37.5, 52.5, 75, -82.5])
+
+
+def test_box_slides_equally_far_at_every_heading() -> None:
+    # isotropic: the friction polygon (a regular 12-gon) bounds the spread by 1 / cos(15 deg) = 1.035
+    env = PushEnv(nominal("single_object"), len(HEADINGS), seed=0, nthread=1)
+    dist, turn = slide(env, HEADINGS, v0=2.0)
+    assert dist.max() / dist.min() < 1.04
+    assert np.abs(turn).max() < 4.5  # and it keeps (almost) its heading
+    # the legacy model is a square: at 45 deg the box meets sqrt(2) times the force and stops at 0.70x
+    env = PushEnv(nominal("single_object", ground_friction="axis_aligned"), len(HEADINGS), seed=0, nthread=1)
+    dist, turn = slide(env, HEADINGS, v0=2.0)
+    at = dict(zip(HEADINGS.tolist(), dist, strict=True))
+    assert at[45.0] / at[0.0] == pytest.approx(0.70, abs=0.02)
+    assert at[-45.0] / at[90.0] == pytest.approx(0.70, abs=0.02)
+    assert dist.max() / dist.min() > 1.4 and np.abs(turn).max() > 10
+
+
+@pytest.mark.parametrize("mu, mass", [(0.4, 5.5), (0.3, 4.5), (0.3, 6.5), (0.5, 5.0)])
+def test_stopping_distance_is_coulombs(mu: float, mass: float) -> None:
+    # a box launched at v0 decelerates at mu g whatever its mass and stops after v0^2 / (2 mu g); within
+    # 3.5 %: the 12-gon's +-1.8 % and the timestep's (0.01 s) -mu g dt / v0 ~ -1.3 %
+    heads = np.array([0.0, 15.0, 45.0, -75.0])
+    v0 = 3.0
+    env = PushEnv(nominal("single_object", friction=mu, mass=mass), len(heads), seed=0, nthread=1)
+    dist, _ = slide(env, heads, v0=v0)
+    assert dist / (v0**2 / (2 * mu * scene.GRAVITY)) == pytest.approx(1.0, abs=0.035)
+
+
+def test_box_goes_where_it_is_pushed_and_stays_flat() -> None:
+    # the robot drives straight into the box's rear face at 0.5 m/s, both turned by the same heading
+    heads = np.arange(0.0, 90.1, 7.5)
+    th = np.radians(heads)
+    u = np.stack([np.cos(th), np.sin(th)], axis=1)
+    turn = {}
+    for model in ("isotropic", "axis_aligned"):
+        env = PushEnv(nominal("single_object", ground_friction=model), len(heads), seed=0, nthread=1)
+        env.place(np.arange(len(heads)), robot=np.c_[-0.65 * u, th], obj=np.c_[0 * u, th])
+        body, z = env.model.body("object").id, env.task.object.size[2] / 2
+        for _ in range(15):
+            run(env, [0.5, 0.0, 0.0], 1)
+            for i in range(len(heads)):  # no rocking, hopping or sinking: height and tilt stay put
+                model_i, data = env.batch.get_model(i), env.batch.get_data(i)
+                mujoco.mj_kinematics(model_i, data)
+                assert data.xpos[body][2] == pytest.approx(z, abs=1e-12)
+                assert data.xmat[body][8] == pytest.approx(1.0, abs=1e-12)
+        p = env.object_pose()
+        assert (np.hypot(p[:, 0], p[:, 1]) > 1.1).all()  # moved about 1.2 m
+        turn[model] = np.degrees(np.arctan2(p[:, 1], p[:, 0])) - heads
+    assert np.abs(turn["isotropic"]).max() < 4.0
+    assert np.abs(turn["axis_aligned"]).max() > 15.0  # the square friction steers it to the nearest axis
+    # the box has the planar dofs only: none to rock, hop or sink with
+    m = PushEnv(nominal("single_object"), 1, seed=0, nthread=1).model
+    assert m.body_dofnum[m.body("object").id] == 3
+
+
+def test_friction_randomisation_acts_per_env() -> None:
+    task = Catalog().task("single_object")  # mass and friction drawn per env at every reset
+    n = 4
+    env = PushEnv(task, n, seed=3, nthread=1)
+    lo, hi = task.randomization.object_friction
+    assert (
+        np.all((env.object_friction >= lo) & (env.object_friction <= hi)) and env.object_friction.std() > 0.02
+    )
+    mass = env.batch.expand("body_mass")[:, env.model.body("object").id]
+    assert np.allclose(mass, env.object_mass) and mass.std() > 0.1
+    heads = np.array([0.0, 20.0, 45.0, 70.0])  # off the axes, so the tendons' friction matters too
+    v0 = 3.0
+    coulomb = v0**2 / (2 * env.object_friction * scene.GRAVITY)
+    dist, _ = slide(env, heads, v0=v0)
+    assert dist / coulomb == pytest.approx(np.ones(n), abs=0.035)  # each env stops at its own distance
+    # change env 2's friction only, through a checkpoint: env 2 slides 1.5x less far, the others as before
+    state = env.state_dict()
+    state["object_friction"][2] *= 1.5
+    env.load_state_dict(state)
+    again, _ = slide(env, heads, v0=v0)
+    keep = np.arange(n) != 2
+    assert np.array_equal(again[keep], dist[keep])
+    assert again[2] / dist[2] == pytest.approx(1 / 1.5, rel=0.02)
     cart = PushEnv(Catalog().task("cart"), 4, seed=3, nthread=1)
     rng = cart.batch.expand("actuator_forcerange")[:, 3, 1]
     assert np.allclose(rng, cart.object_friction * cart.object_mass * 9.81 / 2)
+
+
+# qpos and qvel (robot x, y, yaw, object x, y, yaw per env) after legacy_trajectory, recorded with the
+# code before ObjectSpec.ground_friction existed (axis-aligned frictionloss, git 2f855c9 of the scene)
+LEGACY_QPOS = [
+    2.0597925570757956, 0.039862433688355035, 0.034057635331368595, 2.6865196089876626,
+    -0.0003766161653573707, 0.03405669098568406, 0.5276358154388239, 0.9641524018952402,
+    1.064569437553163, 1.0481288174816206, 1.5020102522655725, -0.009701511749279223,
+    -4.0, 4.0, 0.0, 1.2277018593364761, 1.2277018593364761, 0.14571929218491725,
+    -4.0, -4.0, 0.0, 2.0, -2.0, 0.5,
+]  # fmt: skip
+LEGACY_QVEL = [
+    0.9480870418245608, 0.01535412555278496, -0.022026828844373018, 0.9473653968041635,
+    0.001308061235854977, -0.021272240728181933, 0.22524390014941717, 0.6559056150938221,
+    0.20375542272013586, 0.17043600377829257, 0.7056351186937474, -0.001902551258882816,
+    0.0, 0.0, 0.0, 1.2803091304052708e-12, 1.2803091304052708e-12, 5.073444398506824e-20,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+]  # fmt: skip
+
+
+def legacy_trajectory(task: TaskSpec) -> tuple[np.ndarray, np.ndarray]:
+    """4 envs with domain randomisation: a push along x, a diagonal push, a free slide at 45 deg with spin,
+    a box at rest; 8 HL steps."""
+    env = PushEnv(task, 4, seed=11, nthread=1)
+    env.place(
+        [0, 1, 2, 3],
+        robot=np.array([[0.6, 0.0, 0.0], [0.0, 0.0, np.pi / 4], [-4.0, 4.0, 0.0], [-4.0, -4.0, 0.0]]),
+        obj=np.array([[1.5, 0.0, 0.3], [0.75, 0.75, 0.0], [1.0, 1.0, 0.0], [2.0, -2.0, 0.5]]),
+    )
+    env._qvel[2, env._ov] = [1.2, 1.2, 2.0]
+    a = torch.tensor([[1.0, 0.0, 0.0], [0.8, 0.1, 0.2], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    for _ in range(8):
+        env.episode_length_buf.zero_()
+        env.step(a)
+    return env._qpos.copy(), env._qvel.copy()
+
+
+def test_axis_aligned_reproduces_the_legacy_model_bit_for_bit() -> None:
+    task = Catalog().task("single_object")
+    legacy = task.model_copy(
+        update={"object": task.object.model_copy(update={"ground_friction": "axis_aligned"})}
+    )
+    model = scene.build_model(legacy)
+    assert model.ntendon == 0 and not model.opt.disableflags  # the old scene: frictionloss on x, y, yaw only
+    qpos, qvel = legacy_trajectory(legacy)
+    assert np.array_equal(qpos.ravel(), LEGACY_QPOS) and np.array_equal(qvel.ravel(), LEGACY_QVEL)
+    qpos, _ = legacy_trajectory(task)  # the isotropic default is another model
+    assert not np.allclose(qpos.ravel(), LEGACY_QPOS, atol=1e-3)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from PIL import Image
 
@@ -55,8 +56,32 @@ def test_render_task_and_rollout(tmp_path) -> None:
         assert gif.n_frames >= 2
 
 
-def test_bench_reports_all_rates() -> None:
-    res = bench_env([4], seconds=0.05, repeats=1)
-    assert set(res) == {"4"} and set(res["4"]) == set(KEYS)
-    assert all(v > 0 for v in res["4"].values())
-    assert "env/raw" in format_bench(res)
+def test_bench_rates_are_consistent_and_show_the_batching_gain() -> None:
+    """The ratios are the quotients of the rates; raw physics bounds the env (which does more work
+    per step); the env gains on both raw physics and a per-env loop as the batch grows."""
+    res = bench_env([1, 64], seconds=0.1, repeats=3)
+    assert set(res) == {"1", "64"} and all(set(r) == set(KEYS) for r in res.values())
+    for r in res.values():
+        assert r["env_over_raw"] == pytest.approx(r["env_hl_steps_per_s"] / r["raw_hl_steps_per_s"])
+        assert r["env_over_naive"] == pytest.approx(r["env_hl_steps_per_s"] / r["naive_hl_steps_per_s"])
+        assert r["env_over_raw"] < 1.3  # the env adds observations, rewards, resets on top of raw
+    # the env's per-call overhead is amortised over the batch (measured: 0.27 -> 0.90 of raw, 0.36 ->
+    # 1.07 of naive, from 1 to 64 envs on 2 cores)
+    assert res["64"]["env_over_raw"] > 1.5 * res["1"]["env_over_raw"]
+    assert res["64"]["env_over_naive"] > 1.5 * res["1"]["env_over_naive"]
+    table = format_bench(res).splitlines()
+    assert table[0].split()[:2] == ["envs", "env"] and [line.split()[0] for line in table[1:]] == ["1", "64"]
+
+
+@pytest.mark.parametrize("name", ["single_wall", "multi_wall", "single_wall_random_target"])
+def test_render_task_draws_every_wall(name: str, tmp_path) -> None:
+    """Each wall of the task changes the picture: removing it (and only it) changes enough pixels,
+    so no wall is outside the camera's frame or hidden."""
+    task = Catalog().task(name)
+    assert task.walls, f"{name} has no walls"
+    full = render_task(task, tmp_path / "full.png", width=240, height=150).astype(int)
+    for k in range(len(task.walls)):
+        others = [w for i, w in enumerate(task.walls) if i != k]
+        without = render_task(task.model_copy(update={"walls": others}), tmp_path / f"w{k}.png", 240, 150)
+        changed = (np.abs(full - without.astype(int)).sum(axis=2) > 30).sum()
+        assert changed > 40, f"{name}: wall {k} ({task.walls[k]}) changes only {changed} pixels"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -251,3 +252,56 @@ def test_repo_layout() -> None:
         "reports",
     ):
         assert (REPO / path).exists(), path
+
+
+def test_numbers_are_finite_and_not_booleans(catalog: Catalog) -> None:
+    """Every int and float field, bare, optional or inside a tuple, list or dict, refuses bools and
+    NaN/inf; bool fields keep their bools and YAML's dotless floats (strings such as '1e-3') still read."""
+    from caiman.lowlevel.spec import load_lowlevel
+    from caiman.spec import ProfileSpec, TrainSpec
+
+    method = catalog.method("caiman").model_dump()
+    task = catalog.task("single_object").model_dump()
+    for model, data, where in [
+        (MethodSpec, {**method, "K": True}, "K"),
+        (MethodSpec, {**method, "w1": False}, "w1"),  # float | None
+        (MethodSpec, {**method, "action_deviation": [0.3, True, 0.4]}, "action_deviation[1]"),
+        (TaskSpec, {**task, "object": {**task["object"], "friction": True}}, "friction"),
+        (ProfileSpec, {"iterations": {"single_object": True}}, "iterations.single_object"),
+        (TrainSpec, {"policy": {"actor_hidden_dims": [64, True]}}, "actor_hidden_dims[1]"),
+    ]:
+        with pytest.raises(ValueError, match=rf"{re.escape(where)}: Input should be a number, not a boolean"):
+            model.model_validate(data)
+    for bad in (float("nan"), float("inf"), "nan", "-inf"):
+        with pytest.raises(ValueError, match="finite number"):
+            MethodSpec.model_validate({**method, "alpha1": bad})
+    with pytest.raises(SpecError, match=r"rewards.weights.feet_air_time: Input should be a number, not a"):
+        load_lowlevel("go2", None, {"rewards.weights.feet_air_time": True})
+    assert (
+        MethodSpec.model_validate({**method, "sigma": "1e-3", "rnd": {"state_normalization": False}}).sigma
+        == 1e-3
+    )
+
+
+def test_shipped_runs_fit_a_small_machine(catalog: Catalog, monkeypatch) -> None:
+    """The memory estimate refuses absurd runs, not real ones: every shipped run fits in 1 GiB."""
+    from caiman.lowlevel.spec import load_lowlevel
+    from caiman.spec import memory_estimate, memory_problem
+
+    monkeypatch.setenv("CAIMAN_MAX_MEMORY_GB", "1")
+    for name in catalog.names("experiments"):
+        for profile in ("paper", "smoke"):
+            assert expand(catalog, name, profile)
+    load_lowlevel("go2")
+    run = expand(catalog, "paper-fig4")[0]
+    parts = dict((n, b) for n, b, _ in memory_estimate(run.train.model_copy(update={"num_envs": 10**6})))
+    assert (
+        set(parts) == {"simulation", "rollout", "networks"}
+        and parts["simulation"] == 10**6 * 8192 + 200 * 8192
+    )
+    many = [("a", 2**30, "x=1"), ("b", 3 * 2**30, "y=2"), ("c", 2**20, "z=3")]
+    assert memory_problem(many) == (
+        "estimated memory 4.0 GiB is above the limit of 1.0 GiB (CAIMAN_MAX_MEMORY_GB=1): "
+        "b 3.0 GiB (y=2), a 1.0 GiB (x=1)"
+    )
+    assert memory_problem(many[2:]) is None

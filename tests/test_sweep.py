@@ -18,7 +18,7 @@ from caiman.catalog import Catalog
 from caiman.orchestrate.expand import expand
 from caiman.track.run import HASH_TAG, flatten
 
-from .tracking import run_cli, steps, use_store, write_experiment
+from .tracking import run_checkpoint, run_cli, steps, use_store, write_experiment
 
 EXPERIMENT = "quad"
 GROUPS = [{"tasks": ["single_object"], "methods": ["caiman", "heuristics"]}]
@@ -165,7 +165,7 @@ def test_finished_caiman_runs_register_their_residual(store) -> None:
 
 
 def _final_dynamics(folder: Path, spec) -> dict[str, torch.Tensor]:
-    state = torch.load(folder / ".caiman" / "runs" / spec.hash / "checkpoint.pt", weights_only=False)
+    state = torch.load(run_checkpoint(folder / ".caiman" / "runs", spec.hash), weights_only=False)
     assert state["iteration"] == spec.train.iterations
     return state["dynamics"]["model"]
 

@@ -15,7 +15,7 @@ import torch
 from caiman.catalog import Catalog
 from caiman.orchestrate.expand import expand
 
-from .tracking import mlflow_server, rest, use_store, write_experiment
+from .tracking import mlflow_server, rest, run_checkpoint, use_store, write_experiment
 
 pytestmark = pytest.mark.slow
 
@@ -108,7 +108,7 @@ def test_rest_api_answers_with_the_sweep(remote, tmp_path: Path, monkeypatch) ->
     )
     assert alias["model_version"]["run_id"] == run_id
     _, path = resolve_residual("single_object", "seed0")
-    state = torch.load(tmp_path / ".caiman" / "runs" / spec.hash / "checkpoint.pt", weights_only=False)
+    state = torch.load(run_checkpoint(tmp_path / ".caiman" / "runs", spec.hash), weights_only=False)
     saved = torch.load(path, weights_only=True)["state_dict"]
     assert all(torch.equal(saved[k], v) for k, v in state["dynamics"]["model"].items())
 
@@ -140,4 +140,4 @@ def test_ray_executor_on_a_local_ray(remote, tmp_path: Path, alarm, monkeypatch)
         assert _history(remote.url, run["info"]["run_id"], "reward/total") == list(range(1, 7))
         assert _history(remote.url, run["info"]["run_id"], "eval/success_rate") == [0, 3, 6]
     for spec in specs:  # the workers wrote where the driver told them
-        assert (tmp_path / ".caiman" / "runs" / spec.hash / "checkpoint.pt").is_file()
+        assert run_checkpoint(tmp_path / ".caiman" / "runs", spec.hash).is_file()

@@ -43,9 +43,16 @@ def _strip(rows):
     return [(it, {k: v for k, v in m.items() if not k.startswith(TIMING)}) for it, m in rows]
 
 
-@pytest.mark.parametrize("method", ["caiman", "rnd_object"])
-def test_resume_continues_bit_identically(tmp_path: Path, catalog: Catalog, method: str) -> None:
-    spec = resolve_single(catalog, "single_wall", method, 3, "smoke", {"train.iterations": 6})
+BOUNDED = {"train.action.bound": "tanh", "train.action.rate_penalty_on": "action"}
+
+
+@pytest.mark.parametrize(
+    ("method", "sets"),
+    [("caiman", {}), ("rnd_object", {}), ("caiman", {**BOUNDED, "train.policy.obs_normalization": False})],
+    ids=["caiman", "rnd_object", "caiman-bounded-raw-penalty"],
+)
+def test_resume_continues_bit_identically(tmp_path: Path, catalog: Catalog, method: str, sets: dict) -> None:
+    spec = resolve_single(catalog, "single_wall", method, 3, "smoke", {"train.iterations": 6, **sets})
     full = ListSink()
     Trainer(spec, tmp_path / "a", sink=full, nthread=1).train()
 

@@ -282,3 +282,10 @@ def remount(path: Path, options: str) -> None:
 
 
 __all__ = ["REPO"]
+
+
+def run_checkpoint(root: Path, spec_hash: str) -> Path:
+    """The checkpoint of the one MLflow run of `spec_hash` under a work folder root (<hash>/<run id>/)."""
+    found = sorted(Path(root, spec_hash).glob("*/checkpoint.pt"))
+    assert len(found) == 1, f"expected one run folder with a checkpoint under {root}/{spec_hash}: {found}"
+    return found[0]

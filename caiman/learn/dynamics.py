@@ -254,6 +254,12 @@ class DynamicsLearner:
     ) -> None:
         self.device = torch.device(device)
         self.model = DynamicsModel(kind, dt, eps_p, spec.hidden_dims, spec.activation).to(self.device)
+        if self.model.mlp is not None and getattr(spec, "output_init", "zero") == "default":
+            # PyTorch's own initialisation of the last layer, drawn from torch's seeded global generator
+            last = self.model.mlp[-1]
+            with torch.no_grad():
+                fresh = nn.Linear(last.in_features, last.out_features)
+                last.weight.copy_(fresh.weight), last.bias.copy_(fresh.bias)
         self.spec = spec
         self.buffer = ReplayBuffer(spec.buffer_size, self.device)
         self.generator = torch.Generator(device=self.device)

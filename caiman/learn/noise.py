@@ -22,8 +22,9 @@ Wiring into rsl-rl 5.5 (`resolve_callable` accepts "module:Class"):
 from __future__ import annotations
 
 import torch
-from rsl_rl.modules.distribution import GaussianDistribution
 from torch import Tensor
+
+from caiman.learn.distribution import BoundedGaussianDistribution
 
 
 def spectral_gains(length: int, beta: float) -> Tensor:
@@ -141,8 +142,9 @@ class ColoredNoise:
         self.generator.set_state(sd["generator"])
 
 
-class ColoredGaussianDistribution(GaussianDistribution):
-    """rsl-rl's GaussianDistribution (same learned std, log_prob, entropy, KL) sampling colored noise.
+class ColoredGaussianDistribution(BoundedGaussianDistribution):
+    """rsl-rl's GaussianDistribution (same learned std, log_prob, entropy, KL) sampling colored noise
+    (and, with `bound`, the bounded mean of caiman.learn.distribution).
 
     sample() is mean + std * noise.sample() when the gradient is off (PPO.act, which rollouts run under
     torch.inference_mode). With the gradient on, i.e. the forward pass of PPO.update over minibatches,
@@ -163,8 +165,9 @@ class ColoredGaussianDistribution(GaussianDistribution):
         length: int = 100,
         beta: float = 0.5,
         seed: int = 0,
+        bound: list[float] | None = None,
     ) -> None:
-        super().__init__(output_dim, init_std, std_range, std_type, learn_std)
+        super().__init__(output_dim, init_std, std_range, std_type, learn_std, bound)
         self.noise = ColoredNoise(num_envs, output_dim if num_envs is not None else None, length, beta, seed)
 
     def sample(self) -> Tensor:

@@ -29,6 +29,11 @@ from caiman.learn.rewards import RewardComposer, StepContext
 from caiman.spec import RunSpec
 
 POLICY_PREV_ACTION = slice(14, 17)  # previous action inside the HL observation (Table I order)
+SATURATED = 0.999  # a command component at or beyond this share of its limit counts as saturated
+
+
+class ResumeGapError(RuntimeError):
+    """A checkpoint that would resume past iterations the run never stored."""
 
 
 class MetricSink(Protocol):
@@ -65,6 +70,11 @@ def rsl_config(run: RunSpec) -> dict[str, Any]:
     }
     if m.noise_beta > 0:
         distribution["class_name"] = "caiman.learn.noise:ColoredGaussianDistribution"
+    if t.action.bound == "tanh":
+        if m.noise_beta == 0:
+            distribution["class_name"] = "caiman.learn.distribution:BoundedGaussianDistribution"
+        lim = run.task.command_limits
+        distribution["bound"] = [lim.vx, lim.vy, lim.wz]
     obs_groups: dict[str, list[str]] = {"actor": ["policy"], "critic": ["critic"]}
     rnd_cfg = None
     if m.bonus == "rnd":
@@ -96,14 +106,14 @@ def ppo_runner_config(
             "class_name": "MLPModel",
             "hidden_dims": list(train.policy.actor_hidden_dims),
             "activation": train.policy.activation,
-            "obs_normalization": True,
+            "obs_normalization": getattr(train.policy, "obs_normalization", True),
             "distribution_cfg": distribution,
         },
         "critic": {
             "class_name": "MLPModel",
             "hidden_dims": list(train.policy.critic_hidden_dims),
             "activation": train.policy.activation,
-            "obs_normalization": True,
+            "obs_normalization": getattr(train.policy, "obs_normalization", True),
         },
         "algorithm": {
             "class_name": "PPO",
@@ -187,7 +197,10 @@ class Trainer:
         nthread: int | None = None,
         residual_init: Path | None = None,
         progress: Callable[[int, dict[str, float]], None] | None = None,
+        owner: str | None = None,
     ):
+        """`owner`: the id of the tracked run this trainer writes for (MLflow's run id); it is recorded
+        in every checkpoint, and a checkpoint recorded for another owner is refused."""
         from caiman.learn.dynamics import DynamicsLearner
         from caiman.learn.influence import CAIEstimator
         from caiman.sim.env import PushEnv
@@ -195,6 +208,7 @@ class Trainer:
         self.run = run
         self.workdir = Path(workdir)
         self.sink = sink
+        self.owner = owner
         self.progress = progress
         self.nthread = nthread or os.cpu_count() or 1
         torch.set_num_threads(self.nthread)
@@ -240,6 +254,11 @@ class Trainer:
                 seed=run.seed,
             )
         self.noise = self._noise_source()
+        # the previous raw actions, when the action-rate penalty is on them (else it reads the
+        # previous clipped command from the observation)
+        self.prev_actions: torch.Tensor | None = None
+        if run.train.action.rate_penalty_on == "action":
+            self.prev_actions = torch.zeros(run.train.num_envs, self.env.num_actions)
         self.iteration = 0  # iterations completed
         self.pending: list[tuple[int, dict[str, float]]] = []  # metrics not yet handed to the sink
         self.evals: list[tuple[int, float]] = []
@@ -282,6 +301,7 @@ class Trainer:
         t = self.run.train
         if self.checkpoint_path.exists():
             self.load(self.checkpoint_path)
+            self._check_no_gap()
             self._flush()
         elif self.iteration == 0:
             self._desynchronize()
@@ -302,6 +322,20 @@ class Trainer:
         final = self.evals[-1][1] if self.evals else float("nan")
         return TrainResult(self.iteration, final, list(self.evals), time.perf_counter() - start)
 
+    def _check_no_gap(self) -> None:
+        """A resume must not skip iterations its sink never stored: the checkpoint's unflushed rows
+        have to start right after the sink's last step (or overlap it)."""
+        if self.sink is None:
+            return
+        last = self.sink.last_step()
+        first = min((it for it, _ in self.pending), default=self.iteration + 1)
+        if last < first - 1:
+            raise ResumeGapError(
+                f"checkpoint at iteration {self.iteration} holds rows from {first} on, but the run's "
+                f"store has iterations up to {last} only: resuming would leave {last + 1}..{first - 1} "
+                "untrained in this run"
+            )
+
     def _desynchronize(self) -> None:
         """Random initial episode phases (as rsl-rl's init_at_random_ep_len), so that each iteration's
         10 steps see every phase of the 100-step episode instead of the same one in all envs."""
@@ -318,16 +352,22 @@ class Trainer:
         with torch.inference_mode():
             for _ in range(steps):
                 state = self.obs["state"]
-                prev_action = self.obs["policy"][:, POLICY_PREV_ACTION]
+                prev_command = self.obs["policy"][:, POLICY_PREV_ACTION]
                 actions = self.alg.act(self.obs)
                 obs, success_reward, dones, extras = self.env.step(actions)
                 command = torch.clamp(actions, -self.limits, self.limits)
+                if self.prev_actions is None:  # w3 sees the executed (clipped) command
+                    rated, prev_rated = command, prev_command
+                else:  # w3 sees the policy's raw sample (0 before an episode's first step)
+                    rated, prev_rated = actions, self.prev_actions
+                    self.prev_actions = actions.clone()
+                    self.prev_actions[dones.bool()] = 0.0
                 cai = None
                 if self.cai is not None:
                     tc = time.perf_counter()
                     cai = self.cai(extras["next_state"])
                     cai_s += time.perf_counter() - tc
-                ctx = StepContext(extras["success"], command, prev_action, extras["next_state"], cai)
+                ctx = StepContext(extras["success"], rated, prev_rated, extras["next_state"], cai)
                 rewards, terms = self.rewards(ctx)
                 self.alg.process_env_step(obs, rewards, dones, extras)
                 if self.dynamics is not None:
@@ -348,6 +388,9 @@ class Trainer:
                     sums["cai/mean"] += cai.mean().item()
                     sums["cai/max"] += cai.max().item()
                 sums["train/contact_rate"] += extras["contact"].float().mean().item()
+                sums["train/command_saturation"] += (
+                    (command.abs() >= self.limits * SATURATED).float().mean().item()
+                )
                 sums["train/success_step"] += extras["success"].float().mean().item()
                 sums["env/unstable_resets"] += extras["unstable"].float().sum().item()
                 if len(done_ids):
@@ -387,9 +430,16 @@ class Trainer:
         t = self.run.train
         self.alg.eval_mode()
         t0 = time.perf_counter()
+        act, saturated = self.policy_fn(), []
+
+        def recorded(obs):
+            a = act(obs)
+            saturated.append((a.abs() >= self.limits * SATURATED).float().mean().item())
+            return a
+
         result = evaluate(
             self.run.task,
-            self.policy_fn(),
+            recorded,
             t.eval_episodes,
             min(t.eval_num_envs, t.eval_episodes),
             seed=self.run.seed + 1_000_003,
@@ -400,6 +450,7 @@ class Trainer:
         row = {
             "eval/success_rate": float(result.success_rate),
             "eval/final_distance": float(result.final_distances.mean()),
+            "eval/command_saturation": float(sum(saturated) / max(1, len(saturated))),
             "perf/eval_s": time.perf_counter() - t0,
         }
         self._merge_pending(self.iteration, row)
@@ -422,11 +473,13 @@ class Trainer:
         return {
             "iteration": self.iteration,
             "spec_hash": self.run.hash,
+            "owner": self.owner,
             "alg": self.alg.save(),
             "learning_rate": self.alg.learning_rate,
             "dynamics": self.dynamics.state_dict() if self.dynamics is not None else None,
             "cai": self.cai.state_dict() if self.cai is not None else None,
             "noise": self.noise.state_dict() if self.noise is not None else None,
+            "prev_actions": None if self.prev_actions is None else self.prev_actions.clone(),
             "env": self.env.state_dict(),
             "torch_rng": torch.get_rng_state(),
             "pending": list(self.pending),
@@ -436,6 +489,9 @@ class Trainer:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if state["spec_hash"] != self.run.hash:
             raise ValueError(f"checkpoint belongs to run {state['spec_hash']}, not {self.run.hash}")
+        owner = state.get("owner")  # absent from checkpoints written before owners were recorded
+        if owner is not None and self.owner is not None and owner != self.owner:
+            raise ValueError(f"checkpoint belongs to tracked run {owner}, not {self.owner}")
         self.alg.load(state["alg"], None, strict=True)
         self.alg.learning_rate = state["learning_rate"]
         if self.dynamics is not None:
@@ -444,6 +500,8 @@ class Trainer:
             self.cai.load_state_dict(state["cai"])
         if self.noise is not None:
             self.noise.load_state_dict(state["noise"])
+        if self.prev_actions is not None:
+            self.prev_actions = state["prev_actions"].clone()
         self.env.load_state_dict(state["env"])
         self.obs = self.env.get_observations()  # the env state holds the current observations
         torch.set_rng_state(state["torch_rng"])

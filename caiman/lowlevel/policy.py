@@ -1,7 +1,10 @@
 """Finding a trained low-level policy and the LowLevelSpec it was trained with.
 
 The policy is the TorchScript file named by CAIMAN_LOWLEVEL_POLICY, else the newest version of
-`lowlevel-go2` in the MLflow registry (`load_lowlevel_policy`). A training run pins the one it
+`lowlevel-go2` in the MLflow registry (`load_lowlevel_policy`): the default profile's model only, since
+a policy trained at another profile (e.g. `--profile smoke`) is registered as `lowlevel-go2-<profile>`
+(caiman.lowlevel.spec.lowlevel_model_name) and `lowlevel-go2` versions tagged with another
+`caiman.profile` (from stores written before that) are skipped. A training run pins the one it
 starts with (`pin_lowlevel_policy`: a copy in its workdir) and resumes on that copy. The spec is the
 run's spec.json: beside the file, as `caiman lowlevel train` and the pin leave it, or the registered
 version's run artifact; else the built-in registry/lowlevel/<robot>.yaml.
@@ -19,7 +22,7 @@ from pydantic import ValidationError
 
 from caiman.errors import SpecError, from_validation_error
 from caiman.lowlevel.env import POLICY_DIM
-from caiman.lowlevel.spec import LowLevelSpec, load_lowlevel
+from caiman.lowlevel.spec import LowLevelSpec, load_lowlevel, lowlevel_model_name
 
 POLICY_ENV = "CAIMAN_LOWLEVEL_POLICY"
 TRAIN_HINT = "`caiman lowlevel train --robot go2` trains and registers one"
@@ -70,13 +73,14 @@ def load_lowlevel_policy() -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
     from caiman.lowlevel.train import resolve_lowlevel
 
     try:
-        version, file = resolve_lowlevel("go2", "latest")
+        version, file = resolve_lowlevel("go2", "latest", "default")  # never a smoke-profile policy
     except SpecError as err:
         raise SpecError(
             "robot go2", f"no low-level policy: {POLICY_ENV} is not set and {err.message}"
         ) from None
-    source = f"lowlevel-go2 version {version}"
-    return _load(file, source), registered_spec("lowlevel-go2", version, file), source
+    name = lowlevel_model_name("go2", "default")
+    source = f"{name} version {version}"
+    return _load(file, source), registered_spec(name, version, file), source
 
 
 def _load(file: Path, source: str) -> torch.jit.ScriptModule:
@@ -117,7 +121,8 @@ def registered_spec(name: str, version: str, policy: Path) -> LowLevelSpec:
     from caiman.track.registry import model_version
     from caiman.track.store import tracking_uri
 
-    robot = name.removeprefix("lowlevel-")
+    robot, _, profile = name.removeprefix("lowlevel-").partition("-")  # lowlevel-<robot>[-<profile>]
+    builtin = f"registry/lowlevel/{robot}.yaml" + (f" (profile {profile})" if profile else "")
     try:
         mv = model_version(name, version)
         local = mlflow.artifacts.download_artifacts(
@@ -129,8 +134,8 @@ def registered_spec(name: str, version: str, policy: Path) -> LowLevelSpec:
     except Exception as err:  # noqa: BLE001 - any store failure: fall back, but say so
         warnings.warn(
             f"{name} version {version}: no spec.json in its run ({type(err).__name__}); "
-            f"assuming the built-in registry/lowlevel/{robot}.yaml",
+            f"assuming the built-in {builtin}",
             stacklevel=3,
         )
-        return load_lowlevel(robot)
+        return load_lowlevel(robot, profile or None)
     return _read_spec(Path(local))

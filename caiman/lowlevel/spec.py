@@ -1,9 +1,10 @@
 """LowLevelSpec: the Go2 velocity-tracking task and its PPO budget, validated from YAML.
 
 One YAML file per robot (`registry/lowlevel/<robot>.yaml`) holds the default spec and a `profiles:`
-block of named dotted overrides (e.g. `smoke` for a tiny budget). Models follow caiman.spec: unknown
-fields are errors, instances are frozen, units are in the field descriptions; a bad value is one
-SpecError line naming the file and the field.
+block of named dotted overrides (e.g. `smoke` for a tiny budget); a non-default profile's policies are
+registered (`lowlevel_model_name`) and reported apart from the default's, which is the one a Go2 HL
+run uses. Models follow caiman.spec: unknown fields are errors, instances are frozen, units are in the
+field descriptions; a bad value is one SpecError line naming the file and the field.
 """
 
 from __future__ import annotations
@@ -14,9 +15,24 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 from caiman.errors import SpecError, from_validation_error
-from caiman.spec import NetworkSpec, PositiveFloat, PositiveInt, PPOSpec, Strict, check_divides, spec_hash
+from caiman.spec import (
+    MAX_ENVS,
+    MAX_EPISODES,
+    MAX_ITERATIONS,
+    MAX_STEPS,
+    NetworkSpec,
+    PositiveFloat,
+    PositiveInt,
+    PPOSpec,
+    Strict,
+    check_divides,
+    memory_estimate,
+    memory_problem,
+    spec_hash,
+)
 
 NonNegativeFloat = Annotated[float, Field(ge=0)]
 Range = Annotated[tuple[float, float], Field(description="[low, high], inclusive")]
@@ -187,25 +203,45 @@ class TerminationSpec(Strict):
 class LowLevelTrainSpec(Strict):
     """The PPO budget."""
 
-    num_envs: PositiveInt = Field(default=1024, description="parallel training simulations (-)")
-    steps_per_iteration: PositiveInt = Field(
-        default=24, description="control steps per env per iteration (-)"
+    num_envs: PositiveInt = Field(
+        default=1024,
+        le=MAX_ENVS,
+        description=f"parallel training simulations, at most {MAX_ENVS} (-); the estimated memory of the "
+        "run (simulation, rollout, networks) must fit in 75% of physical memory (caiman.spec.memory_problem)",
     )
-    iterations: PositiveInt = Field(default=1500, description="PPO iterations (-)")
+    steps_per_iteration: PositiveInt = Field(
+        default=24,
+        le=MAX_STEPS,
+        description=f"control steps per env per iteration, at most {MAX_STEPS} (-); counted in the memory estimate",
+    )
+    iterations: PositiveInt = Field(
+        default=1500, le=MAX_ITERATIONS, description=f"PPO iterations, at most {MAX_ITERATIONS:.0e} (-)"
+    )
     checkpoint_interval: PositiveInt = Field(default=50, description="iterations between checkpoints (-)")
-    eval_episodes: Annotated[int, Field(ge=0)] = Field(
-        default=128, description="episodes of the final evaluation (0: none) (-)"
+    eval_episodes: Annotated[int, Field(ge=0, le=MAX_EPISODES)] = Field(
+        default=128, description=f"episodes of the final evaluation (0: none), at most {MAX_EPISODES:.0e} (-)"
     )
     random_episode_start: bool = Field(
         default=True, description="start the envs at random episode phases (rsl-rl's init_at_random_ep_len)"
     )
-    nthread: PositiveInt | None = Field(default=None, description="MuJoCo and torch threads; null: all CPUs")
+    nthread: Annotated[int, Field(gt=0, le=4096)] | None = Field(
+        default=None, description="MuJoCo and torch threads, at most 4096; null: all CPUs"
+    )
     ppo: PPOSpec = Field(default_factory=PPOSpec)
     policy: NetworkSpec = Field(
         default_factory=lambda: NetworkSpec(
             actor_hidden_dims=[512, 256, 128], critic_hidden_dims=[512, 256, 128]
         )
     )
+
+    @model_validator(mode="after")
+    def _fits_in_memory(self) -> LowLevelTrainSpec:
+        # Go2 policy observation: base velocities, gravity, command, 12 joint angles and velocities,
+        # the last action (48); 12 joint actions
+        problem = memory_problem(memory_estimate(self, robot="go2", obs=48, actions=12))
+        if problem:
+            raise PydanticCustomError("memory", "{problem}", {"problem": problem})
+        return self
 
 
 class LowLevelSpec(Strict):
@@ -235,8 +271,18 @@ class LowLevelSpec(Strict):
 
     @property
     def model_name(self) -> str:
-        """Name of the exported policy in the MLflow Model Registry."""
-        return f"lowlevel-{self.robot}"
+        """Name of the exported policy in the MLflow Model Registry (`lowlevel_model_name`)."""
+        return lowlevel_model_name(self.robot, self.profile)
+
+
+def lowlevel_model_name(robot: str, profile: str = "default") -> str:
+    """The registered model of a robot's LL policies of one profile: `lowlevel-<robot>` for the default
+    profile, `lowlevel-<robot>-<profile>` for any other (e.g. `lowlevel-go2-smoke`).
+
+    The name is profile-scoped, not the alias, so that everything the registry offers stays within a
+    profile: `latest` (the newest version), the `seed<k>` alias and `run:<hash>`. A Go2 HL run looks
+    up `lowlevel-go2` only (caiman.lowlevel.policy), so a smoke policy never becomes its default."""
+    return f"lowlevel-{robot}" if profile == "default" else f"lowlevel-{robot}-{profile}"
 
 
 class LowLevelProfile(Strict):

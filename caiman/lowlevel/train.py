@@ -15,8 +15,10 @@ identity is `spec.hash`, which leaves out the iteration count: a finished run ca
 asking for more iterations.
 
 `MlflowLowLevelSink` keeps one MLflow run per spec hash (metrics, checkpoints, the policy);
-`register_lowlevel` makes the policy a version of `lowlevel-<robot>` with the alias `seed<k>`
-(MLflow reserves `latest`: `resolve_lowlevel(robot)` picks the newest version for it).
+`register_lowlevel` makes the policy a version of `spec.model_name` with the alias `seed<k>`:
+`lowlevel-<robot>` for the default profile, `lowlevel-<robot>-<profile>` for another (e.g.
+`lowlevel-go2-smoke`), so that a smoke policy never becomes the `lowlevel-go2` a Go2 HL run loads.
+MLflow reserves `latest`: `resolve_lowlevel(robot, profile=...)` picks the newest version for it.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ from rsl_rl.algorithms import PPO
 from caiman.learn.trainer import atomic_torch_save, flush_to_sink, load_checkpoint, ppo_runner_config
 from caiman.lowlevel.env import Go2VelocityEnv
 from caiman.lowlevel.evaluate import AXES, LowLevelEval, evaluate_lowlevel
-from caiman.lowlevel.spec import LowLevelSpec
+from caiman.lowlevel.spec import LowLevelSpec, lowlevel_model_name
 
 HASH_TAG = "caiman.lowlevel.hash"
 DEFAULT_EXPERIMENT = "lowlevel"
@@ -268,10 +270,11 @@ def load_policy_module(path: str | Path) -> torch.jit.ScriptModule:
 
 
 def default_workdir(spec: LowLevelSpec) -> Path:
-    """Local scratch of a low-level run: `CAIMAN_WORKDIR` (else `.caiman/runs`) / lowlevel-<robot>-<hash>."""
+    """Local scratch of a low-level run: `CAIMAN_WORKDIR` (else `.caiman/runs`) / lowlevel-<robot>-<hash>
+    (the hash alone names the run, whatever its profile: a run keeps its checkpoint across versions)."""
     from caiman.orchestrate.execute import workdir_root
 
-    return workdir_root() / f"{spec.model_name}-{spec.hash}"
+    return workdir_root() / f"lowlevel-{spec.robot}-{spec.hash}"
 
 
 def train_lowlevel(
@@ -361,7 +364,7 @@ class MlflowLowLevelSink:
         _run_tracker_base().log_checkpoint(self, path, iteration)  # type: ignore[arg-type]
 
     def finish(self, result: LowLevelResult) -> str:
-        """Upload the policy and the evaluation, register `lowlevel-<robot>`, mark FINISHED; the version."""
+        """Upload the policy and the evaluation, register `spec.model_name`, mark FINISHED; the version."""
         from mlflow.entities import Metric
 
         from caiman.track.store import retry_locked
@@ -387,7 +390,9 @@ class MlflowLowLevelSink:
 
 
 def register_lowlevel(c, run_id: str, spec: LowLevelSpec) -> str:
-    """A version of `lowlevel-<robot>` from the run's `policy/` artifacts (one per run); alias `seed<k>`."""
+    """A version of `spec.model_name` (`lowlevel-<robot>`, or `lowlevel-<robot>-<profile>` for a
+    non-default profile) from the run's `policy/` artifacts (one per run); alias `seed<k>`, tags
+    `caiman.hash`, `caiman.seed` and `caiman.profile`."""
     from caiman.track.registry import register_version
 
     return register_version(
@@ -401,9 +406,19 @@ def register_lowlevel(c, run_id: str, spec: LowLevelSpec) -> str:
     )
 
 
-def resolve_lowlevel(robot: str, alias: str = "latest") -> tuple[str, Path]:
-    """(version, local path of policy.pt) of `lowlevel-<robot>@alias` ('latest': the newest version)."""
+def resolve_lowlevel(robot: str, alias: str = "latest", profile: str = "default") -> tuple[str, Path]:
+    """(version, local path of policy.pt) of `lowlevel_model_name(robot, profile)@alias` ('latest':
+    the newest version). Only versions tagged `caiman.profile: <profile>` count: a store written before
+    the names were profile-scoped may hold smoke versions under `lowlevel-<robot>`, which are skipped
+    (`latest`, `run:<hash>`) or refused (an alias that names one)."""
     from caiman.track.registry import resolve_version
 
-    hint = f"`caiman lowlevel train --robot {robot}` registers it"
-    return resolve_version(f"lowlevel-{robot}", alias, "policy.pt", hint, "--policy")
+    if profile == "default":
+        hint = (
+            f"`caiman lowlevel train --robot {robot}` registers it (a --profile P run registers "
+            f"lowlevel-{robot}-P instead, which is never the default)"
+        )
+    else:
+        hint = f"`caiman lowlevel train --robot {robot} --profile {profile}` registers it"
+    name = lowlevel_model_name(robot, profile)
+    return resolve_version(name, alias, "policy.pt", hint, "--policy", {"caiman.profile": profile})

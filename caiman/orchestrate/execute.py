@@ -1,20 +1,57 @@
-"""Execute one RunSpec end to end: its MLflow run, its work folder, training (or resuming), finishing."""
+"""Execute one RunSpec end to end: its MLflow run, its work folder, training (or resuming), finishing.
+
+A run's local state belongs to exactly one MLflow run: its work folder is `<root>/<hash>/<run id>`,
+and its checkpoints record that run id. The same spec in a second experiment (or after its MLflow run
+was deleted) therefore trains afresh in a folder of its own; it never adopts another run's checkpoint.
+Folders of the older `<root>/<hash>/checkpoint.pt` layout are never read: an unfinished run made
+before resumes from the checkpoint uploaded to its own MLflow run.
+"""
 
 from __future__ import annotations
 
 import os
 import shutil
+import sys
+import tempfile
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from caiman.errors import SpecError
 from caiman.spec import RunSpec
+
+CHECKPOINT = "checkpoint.pt"
 
 
 def workdir_root() -> Path:
     """Local scratch for checkpoints: `CAIMAN_WORKDIR`, else `.caiman/runs` in the working folder."""
     return Path(os.environ.get("CAIMAN_WORKDIR", Path.cwd() / ".caiman" / "runs"))
+
+
+def run_workdir(spec_hash: str, run_id: str) -> Path:
+    """The work folder of one MLflow run of a spec."""
+    return workdir_root() / spec_hash / run_id
+
+
+def check_workdir() -> Path:
+    """The work folder root, proven writable without creating anything (a temporary file in its
+    nearest existing folder, removed at once); else a SpecError naming CAIMAN_WORKDIR.
+
+    Called before any MLflow run is created, so an unusable folder leaves no run behind."""
+    root = workdir_root()
+    source = "CAIMAN_WORKDIR" if "CAIMAN_WORKDIR" in os.environ else "work folder"
+    existing = root
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    try:
+        if not existing.is_dir():
+            raise NotADirectoryError(f"{existing} is not a folder")
+        with tempfile.NamedTemporaryFile(dir=existing, prefix=".caiman-probe"):
+            pass
+    except OSError as exc:
+        raise SpecError(source, f"cannot write checkpoints to {root}: {exc.strerror or exc}") from None
+    return root
 
 
 @dataclass
@@ -27,23 +64,76 @@ class RunOutcome:
     wall_s: float = 0.0
 
 
-def _fetch_checkpoint(tracker, workdir: Path) -> None:
-    """A resumed run on a machine without its local checkpoint takes the uploaded one."""
-    target = workdir / "checkpoint.pt"
+def _fetch_checkpoint(tracker, workdir: Path) -> bool:
+    """Put the checkpoint uploaded to the run into `workdir` (when it has none); whether one is there."""
+    target = workdir / CHECKPOINT
     if target.exists():
-        return
+        return True
     try:
         import mlflow
 
         local = mlflow.artifacts.download_artifacts(
             run_id=tracker.run_id,
-            artifact_path="checkpoints/checkpoint.pt",
+            artifact_path=f"checkpoints/{CHECKPOINT}",
             dst_path=str(workdir / "download"),
             tracking_uri=tracker.client.tracking_uri,
         )
     except Exception:
-        return  # none uploaded yet: start from scratch (metrics are deduplicated by step)
+        return False  # none uploaded yet: start from scratch (metrics are deduplicated by step)
     shutil.move(local, target)
+    return True
+
+
+def _damaged(path: Path) -> str | None:
+    """Why the checkpoint at `path` cannot be loaded (None: it loads)."""
+    import pickle
+    import zipfile
+
+    from caiman.learn.trainer import load_checkpoint
+
+    if path.stat().st_size == 0:
+        return "empty file"
+    if not zipfile.is_zipfile(path):  # torch.save writes a zip archive; its directory comes last
+        return "truncated, or not a checkpoint file"
+    try:
+        state = load_checkpoint(path)
+    except pickle.UnpicklingError:  # the safe loader met a type no checkpoint holds: never run it
+        return "it holds objects other than tensors and arrays; the safe loader refused it"
+    except EOFError:
+        return "truncated"
+    except Exception as exc:  # truncated zip, garbage bytes, ...
+        text = str(exc).strip().splitlines()
+        return f"unreadable: {type(exc).__name__}: {text[0][:120]}" if text else type(exc).__name__
+    if not isinstance(state, dict) or "iteration" not in state:
+        return "not a caiman checkpoint"
+    return None
+
+
+def _intact_checkpoint(tracker, workdir: Path) -> None:
+    """Leave in `workdir` only a checkpoint that loads, or none. A damaged local file (empty,
+    truncated, garbage) is set aside as `checkpoint.pt.damaged` and replaced by the copy uploaded to
+    the MLflow run; if that is missing or damaged too, the run starts over (the metrics it logged
+    stay, and the replayed steps are not logged twice)."""
+    path = workdir / CHECKPOINT
+    if not path.exists() and not _fetch_checkpoint(tracker, workdir):
+        return
+    why = _damaged(path)
+    if why is None:
+        return
+    _set_aside(path, why)
+    if _fetch_checkpoint(tracker, workdir):
+        why = _damaged(path)
+        if why is None:
+            print(f"resuming from the checkpoint uploaded to MLflow run {tracker.run_id}", file=sys.stderr)
+            return
+        _set_aside(path, why, ".uploaded")
+    print(f"warning: run {tracker.run_id} has no intact checkpoint: training starts over", file=sys.stderr)
+
+
+def _set_aside(path: Path, why: str, suffix: str = "") -> None:
+    aside = path.with_name(f"{CHECKPOINT}.damaged{suffix}")
+    os.replace(path, aside)
+    print(f"warning: damaged checkpoint {path} ({why}); kept as {aside.name}", file=sys.stderr)
 
 
 def execute(
@@ -69,12 +159,13 @@ def execute(
         from caiman.track.registry import resolve_residual
 
         fresh_residual = resolve_residual(spec.residual_from, spec.residual_alias)
+    check_workdir()
     tracker = RunTracker.open(spec, exp_id, gifs=gifs, existing=existing)
-    workdir = workdir_root() / spec.hash
-    workdir.mkdir(parents=True, exist_ok=True)
-    if existing is not None:
-        _fetch_checkpoint(tracker, workdir)
     try:
+        workdir = run_workdir(spec.hash, tracker.run_id)
+        workdir.mkdir(parents=True, exist_ok=True)
+        if existing is not None:
+            _intact_checkpoint(tracker, workdir)
         residual = None
         if fresh_residual is not None:
             version, residual = fresh_residual
@@ -84,7 +175,13 @@ def execute(
         elif spec.residual_from:
             residual = _pinned_residual(spec, tracker)
         trainer = Trainer(
-            spec, workdir, sink=tracker, nthread=nthread, residual_init=residual, progress=progress
+            spec,
+            workdir,
+            sink=tracker,
+            nthread=nthread,
+            residual_init=residual,
+            progress=progress,
+            owner=tracker.run_id,
         )
         result = trainer.train()
         tracker.finish(trainer)

@@ -6,8 +6,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from pydantic import ValidationError
+
 from caiman.catalog import Catalog
-from caiman.errors import SpecError
+from caiman.errors import SpecError, from_validation_error
 from caiman.overrides import apply, split_by_section
 from caiman.spec import ExperimentSpec, GroupSpec, ProfileSpec, RunSpec, TrainSpec, run_alias
 
@@ -59,9 +61,11 @@ def resolve_run(
             residual_from=residual_from,
             residual_alias=residual_alias,
         )
-    except ValueError as err:  # pydantic's ValidationError is a ValueError
-        msg = str(err).splitlines()
-        raise SpecError(f"{experiment}: {task} x {method}", msg[-1].strip() if msg else str(err)) from None
+    except ValidationError as err:
+        err._caiman_model = RunSpec  # type: ignore[attr-defined]
+        raise from_validation_error(f"{experiment}: {task} x {method}", err) from None
+    except ValueError as err:
+        raise SpecError(f"{experiment}: {task} x {method}", str(err).strip().splitlines()[0]) from None
 
 
 def resolve_profile(
@@ -108,7 +112,7 @@ def expand(
         layers = [Layer(source, exp.set), Layer(f"{source}: groups[{gi}]", group.set), *profile_layers]
         if cli_sets:
             layers.append(Layer("--set", cli_sets))
-        pin = _group_pin(catalog, group, profile, source, gi)
+        pin = _group_pin(catalog, group, profile, source, gi, cli_sets)
         for task in group.tasks:
             iterations = task_iterations(prof, task, exp.iterations)
             for method in group.methods:
@@ -139,13 +143,19 @@ def expand(
 
 
 def _group_pin(
-    catalog: Catalog, group: GroupSpec, profile: str, source: str, gi: int
+    catalog: Catalog,
+    group: GroupSpec,
+    profile: str,
+    source: str,
+    gi: int,
+    cli_sets: dict[str, Any] | None = None,
 ) -> Callable[[str, int], str]:
-    """(method, seed) -> the residual alias of a group's runs: `latest`, or the pinned source run's."""
+    """(method, seed) -> the residual alias of a group's runs: `latest`, or the pinned source run's
+    (the source experiment expanded under the same profile and command-line overrides)."""
     if group.residual_run_in is None:
         return lambda method, seed: "latest"
     field = f"groups[{gi}].residual_run_in"
-    runs = pinnable_runs(catalog, group.residual_run_in, profile, source, field)
+    runs = pinnable_runs(catalog, group.residual_run_in, profile, source, field, cli_sets)
 
     def pin(method: str, seed: int) -> str:
         try:
@@ -157,7 +167,12 @@ def _group_pin(
 
 
 def pinnable_runs(
-    catalog: Catalog, experiment: str, profile: str, source: str, field: str
+    catalog: Catalog,
+    experiment: str,
+    profile: str,
+    source: str,
+    field: str,
+    cli_sets: dict[str, Any] | None = None,
 ) -> dict[tuple[str, str, int], str]:
     """Spec hash of each plain (task, method, seed) run of `experiment` under `profile`: the runs whose
     registered residuals a group with `residual_run_in: experiment` starts from."""
@@ -166,7 +181,7 @@ def pinnable_runs(
             source, f"{experiment} pins residuals itself; name the experiment that trains them", field
         )
     try:
-        runs = expand(catalog, experiment, profile)
+        runs = expand(catalog, experiment, profile, cli_sets)
     except SpecError as err:
         raise SpecError(source, f"{experiment} under profile {profile!r}: {err}", field) from None
     return {(r.task.name, r.method.name, r.seed): r.hash for r in runs if r.variant == r.method.name}

@@ -13,6 +13,7 @@ import contextlib
 import multiprocessing as mp
 import os
 import signal
+import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -82,6 +83,7 @@ def _worker(spec_json: str, nthread: int, conn: Connection, gifs: bool) -> None:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, on_term)
+    _exit_with_driver()
     from caiman.orchestrate.execute import execute
 
     spec = RunSpec.model_validate_json(spec_json)
@@ -91,12 +93,28 @@ def _worker(spec_json: str, nthread: int, conn: Connection, gifs: bool) -> None:
 
     try:
         outcome = execute(spec, nthread=nthread, progress=progress, gifs=gifs)
-        conn.send(("done", spec.hash, outcome.status, outcome.final_success, outcome.error))
+        message = ("done", spec.hash, outcome.status, outcome.final_success, outcome.error)
     except KeyboardInterrupt:
-        conn.send(("done", spec.hash, "FAILED", None, "interrupted"))
+        message = ("done", spec.hash, "FAILED", None, "interrupted")
     except Exception as exc:  # outside training (store, registry, bad input): report it, not an exit code
         traceback.print_exc()
-        conn.send(("done", spec.hash, "FAILED", None, f"{type(exc).__name__}: {exc}"))
+        message = ("done", spec.hash, "FAILED", None, f"{type(exc).__name__}: {exc}")
+    with contextlib.suppress(OSError):  # a driver that died hears nothing; its run is marked already
+        conn.send(message)
+
+
+def _exit_with_driver() -> None:
+    """Stop this worker like a SIGTERM when its driver dies (even by SIGKILL): the run is marked
+    FAILED "interrupted" and resumes at the next sweep, instead of training on unseen as an orphan."""
+    parent = mp.parent_process()
+    if parent is None:
+        return
+
+    def watch() -> None:
+        wait([parent.sentinel])
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="caiman-driver-watch", daemon=True).start()
 
 
 def mark_lost(spec: RunSpec, reason: str) -> str | None:

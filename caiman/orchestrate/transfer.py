@@ -60,7 +60,9 @@ def transfer_specs(
     )
     pinnable = None
     if alias is None and exp_name == PAPER_EXPERIMENT and pin:
-        pinnable = pinnable_runs(catalog, pin, profile, paper_source, f"groups[{gi}].residual_run_in")
+        pinnable = pinnable_runs(
+            catalog, pin, profile, paper_source, f"groups[{gi}].residual_run_in", cli_sets
+        )
     variants = [(PRETRAINED, source)] + ([(SCRATCH, None)] if scratch else [])
     specs = []
     for variant, residual_from in variants:

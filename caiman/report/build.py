@@ -6,11 +6,13 @@ import shlex
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from caiman.catalog import Catalog
 from caiman.report.data import FINISHED, MISSING, Collected, collect, from_store
 from caiman.report.export import write_histories
 from caiman.report.figures import cai_contact_figure, save, success_figure
@@ -55,6 +57,8 @@ def build_report(
     render_tasks: bool = True,
     command: str | None = None,
     reps: int = BOOTSTRAP_REPS,
+    catalog: Catalog | None = None,
+    overrides: dict[str, Any] | None = None,
 ) -> ReportResult:
     """Write success.png/.pdf, summary.csv/.md, aggregate.csv, missing.csv, histories.csv, README.md
     (plus tasks/<task>.png and cai_contact.png when available) into `out` (default reports/<experiment>).
@@ -64,7 +68,9 @@ def build_report(
     Missing and unfinished runs are listed, never fatal.
     """
     out = Path(out) if out is not None else Path("reports") / Path(experiment).stem
-    collected = collect(experiment, profile, source)  # read first: `source` may be out/histories.csv
+    collected = collect(
+        experiment, profile, source, catalog, overrides
+    )  # read first: `source` may be out/histories.csv
     out.mkdir(parents=True, exist_ok=True)
     notes = data_notes(collected)
     finished = collected.finished
@@ -91,7 +97,7 @@ def build_report(
     if cai_fig is not None:
         figures["CAI reward vs contact"] = CAI_FIGURE
         files += [out / CAI_FIGURE, (out / CAI_FIGURE).with_suffix(".pdf")]
-    command = command or default_command(experiment, collected.profile, out, source)
+    command = command or default_command(experiment, collected.profile, out, source, overrides)
     (out / "summary.md").write_text(summary_markdown(collected, summary, aggregate, reference, notes))
     (out / "README.md").write_text(readme_markdown(collected, command, figures, pictures, notes))
     files += [out / "summary.md", out / "README.md"]
@@ -112,7 +118,11 @@ def build_report(
 
 
 def build_all(
-    out_root: Path, *, render_tasks: bool = True, command: str = "caiman report --all"
+    out_root: Path,
+    *,
+    render_tasks: bool = True,
+    command: str = "caiman report --all",
+    catalog: Catalog | None = None,
 ) -> list[ReportResult]:
     """A report in out_root/<name> for each of paper-fig4, paper-cart, paper-transfer, smoke in the store."""
     from caiman.track.store import client, retry_locked
@@ -124,7 +134,9 @@ def build_all(
         if exp is None or exp.lifecycle_stage == "deleted":
             continue
         results.append(
-            build_report(name, None, Path(out_root) / name, render_tasks=render_tasks, command=command)
+            build_report(
+                name, None, Path(out_root) / name, render_tasks=render_tasks, command=command, catalog=catalog
+            )
         )
     return results
 
@@ -142,6 +154,11 @@ def data_notes(collected: Collected) -> list[str]:
         notes.append(
             f"{len(collected.ignored)} run(s) in the source match no spec of profile {collected.profile} "
             f"(their profiles: {', '.join(other) or 'unknown'}; or older specs) and were ignored"
+        )
+    for spec_hash, why in collected.incomplete.items():
+        notes.append(
+            f"run {spec_hash} is FINISHED in the source but its history is short ({why}); "
+            "not counted as finished"
         )
     unfinished = int((exp["status"] != FINISHED).sum())
     if unfinished:
@@ -210,11 +227,15 @@ def cai_contact_from_trace(out: Path, notes: list[str]) -> Figure | None:
         return None
 
 
-def default_command(experiment: str, profile: str, out: Path, source: str | Path) -> str:
+def default_command(
+    experiment: str, profile: str, out: Path, source: str | Path, overrides: dict[str, Any] | None = None
+) -> str:
     """The `caiman report` command line that rebuilds this report."""
     args = ["caiman", "report", experiment, "--profile", profile, "--out", _shown(out)]
     if not from_store(source):
         args += ["--from-export", _shown(Path(source))]
+    for key, value in (overrides or {}).items():
+        args += ["--set", f"{key}={value}"]
     return shlex.join(args)
 
 

@@ -4,8 +4,9 @@ exported histories CSV), as tidy eval curves plus the list of missing and unfini
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -14,8 +15,10 @@ from caiman.orchestrate.expand import expand, resolve_profile
 from caiman.report.export import HISTORY_COLUMNS, read_histories, write_histories
 from caiman.report.style import variant_label
 from caiman.spec import RunSpec
+from caiman.track.query import PROGRESS_KEY, metric_history, short_history
 
 FINISHED = "FINISHED"
+INCOMPLETE = "INCOMPLETE"  # FINISHED in the store with a history shorter than its spec implies
 MISSING = "missing"
 SUCCESS_KEY = "eval/success_rate"
 DISTANCE_KEY = "eval/final_distance"
@@ -48,6 +51,7 @@ class Collected:
     source: str
     description: str = ""
     profile_description: str = ""
+    incomplete: dict[str, str] = field(default_factory=dict)  # hash -> what its history lacks
 
     @property
     def finished(self) -> pd.DataFrame:
@@ -165,9 +169,18 @@ def from_store(source: str | Path) -> bool:
     return isinstance(source, str) and source == "mlflow"
 
 
-def collect(experiment: str, profile: str | None = None, source: str | Path = "mlflow") -> Collected:
-    """Expected RunSpecs (profile: given, else inferred from the runs) matched to the source's runs."""
-    catalog = Catalog.from_env()
+def collect(
+    experiment: str,
+    profile: str | None = None,
+    source: str | Path = "mlflow",
+    catalog: Catalog | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> Collected:
+    """Expected RunSpecs (profile: given, else inferred from the runs) matched to the source's runs.
+
+    A run FINISHED in the store whose history is shorter than its spec implies (an evaluation or
+    an iteration missing) gets status INCOMPLETE: it is listed, never counted as finished."""
+    catalog = catalog or Catalog.from_env()
     exp = catalog.experiment(experiment)
     exported: dict[str, pd.DataFrame] | None = None
     seconds: dict[str, float] = {}
@@ -181,7 +194,7 @@ def collect(experiment: str, profile: str | None = None, source: str | Path = "m
         seconds = export_train_seconds(frame, exp.name)
         where = f"exported histories {source}"
     profile = profile or choose_profile(exp.default_profile, table["profile"])
-    specs = expand(catalog, experiment, profile)
+    specs = expand(catalog, experiment, profile, overrides or {})
     expected = expected_frame(specs)
     picked = pick_runs(table[table["hash"].isin(set(expected["hash"]))])
     ignored = table[~table["hash"].isin(set(expected["hash"]))].reset_index(drop=True)
@@ -195,13 +208,23 @@ def collect(experiment: str, profile: str | None = None, source: str | Path = "m
         dtype="Int64",
     )
     parts = []
-    for row in expected[expected["status"] != MISSING].itertuples(index=False):
+    incomplete: dict[str, str] = {}
+    for i, row in expected[expected["status"] != MISSING].iterrows():
         if exported is not None:
             curve = exported.get(row.hash, pd.DataFrame(columns=CURVE_COLUMNS))
             train_s = seconds.get(row.hash, float("nan"))
+            progress = None
         else:
-            curve = store_curve(by_hash["run_id"][row.hash])
-            train_s = store_train_seconds(by_hash["run_id"][row.hash])
+            run_id = by_hash["run_id"][row.hash]
+            curve = store_curve(run_id)
+            train_s = store_train_seconds(run_id)
+            progress = set(metric_history(run_id, PROGRESS_KEY)["step"].astype(int))
+        if row.status == FINISHED:
+            evals = set(pd.to_numeric(curve["iteration"], errors="coerce").dropna().astype(int))
+            why = short_history(evals, progress, int(row.iterations), int(row.eval_interval))
+            if why is not None:  # FINISHED in the store, but never trained through: not counted
+                expected.loc[i, "status"] = row.status = INCOMPLETE
+                incomplete[row.hash] = why
         parts.append(_history_rows(exp.name, profile, row, curve, train_s))
     histories = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=HISTORY_COLUMNS)
     histories = _typed(histories)
@@ -215,6 +238,7 @@ def collect(experiment: str, profile: str | None = None, source: str | Path = "m
         where,
         exp.description,
         resolve_profile(catalog, exp, profile, catalog.source("experiments", experiment))[1].description,
+        incomplete,
     )
 
 

@@ -359,8 +359,11 @@ class PushEnv(VecEnv):
         self._mass = b.expand("body_mass")
         self._inertia = b.expand("body_inertia")
         self._inertia0 = m.body_inertia[self._obody].copy()
-        if obj.kind == "box":
+        if obj.kind == "box":  # ground friction on the slide and yaw joints and, if isotropic, on tendons
             self._frictionloss = b.expand("dof_frictionloss")
+            self._friction_tendons = scene.object_friction_tendons(m)
+            if self._friction_tendons.size:
+                self._tendon_frictionloss = b.expand("tendon_frictionloss")
         else:
             self._dampers = np.array([m.actuator(a).id for a in scene.CART_DAMPERS])
             self._forcerange = b.expand("actuator_forcerange")
@@ -379,9 +382,10 @@ class PushEnv(VecEnv):
         self._mass[ids, self._obody] = mass
         self._inertia[ids, self._obody] = self._inertia0 * (mass / obj.mass)[:, None]
         if obj.kind == "box":
-            f = mu * mass * scene.GRAVITY
-            lever = scene.footprint_lever_arm(obj.size[0], obj.size[1])
-            self._frictionloss[ids, self._ov] = np.stack([f, f, f * lever], axis=1)
+            joints, tendons = scene.box_friction(obj, mass, mu)
+            self._frictionloss[ids, self._ov] = joints
+            if self._friction_tendons.size:
+                self._tendon_frictionloss[ids[:, None], self._friction_tendons] = tendons
         else:
             limits = np.stack(
                 [scene.cart_damper_limits(obj, mi, ui) for mi, ui in zip(mass, mu, strict=True)]

@@ -5,13 +5,41 @@ on a body whose x and y are 0, so qpos is the world pose (x, y, yaw). Neither to
 (contype/conaffinity): a free-jointed box pushed on a plane rocks and hops in MuJoCo, while a
 planar body with its ground friction modelled explicitly stays flat by construction.
 
-Ground friction:
-- box: joint frictionloss mu*m*g on x and y, mu*m*g*r_eff on yaw (r_eff: the footprint's mean
-  distance from its centre, the lever arm of uniformly spread Coulomb friction);
-- cart: Coulomb-like dampers on sites of the cart (velocity actuators with ctrl 0, a high gain and
-  a force range): at the rear axle (two fixed wheels) mu*N across the wheels and rho*N along them;
-  at the front axle (two casters) rho*N in both directions; a small yaw term for the rear wheels
-  turning in opposite directions. N is half the weight on each axle.
+Ground friction of the box (ObjectSpec.ground_friction), Coulomb mu*m*g whatever the mass:
+- isotropic (default): k = FRICTION_DIRECTIONS = 6 frictionloss rows w = mu*m*g*pi/(2k), one per
+  direction a = 0, 30, ..., 150 deg: on the x and y slide joints and on fixed tendons x cos a + y sin a.
+  Rows in parallel add up to a regular 12-gon that resists a slide at any heading with mu*m*g on
+  average, within 1/cos(15 deg) (3.5 %) of it. Measured (single_object, mu 0.4, 5.5 kg, dt 0.01 s): a
+  box launched at 2 m/s travels 0.969-1.004 v^2/(2 mu g) at every heading (0.5 deg grid; spread 3.6 %)
+  and turns by at most 3.9 deg; pushed straight by the planar robot at 0.5 m/s it goes within 3.1 deg
+  of the push at every heading. The polygon's sides still bias a slide driven just past breakaway: a
+  constant force 1.05 (1.3) mu*m*g moves it within 13.6 (11.0) deg of the force; the circle would
+  be exact, the square is off by 36 deg at 1.3 mu*m*g. No dof beyond x, y, yaw: nothing to rock, hop
+  or sink with. Constraint islands are off in this planar scene: with 7 friction rows always active,
+  discovering them cost ~6 % and a robot and a box have nothing to split.
+- axis_aligned: the model before ObjectSpec.ground_friction existed, to the byte of the MJCF:
+  frictionloss mu*m*g on the x and y joints, a square, so a box sliding at 45 deg to the world axes
+  meets sqrt(2) times the force and travels 0.70x as far as along an axis (0.69-0.98 v^2/(2 mu g)).
+- yaw, both: frictionloss mu*m*g*r_eff on the hinge (r_eff: the footprint's mean distance from its
+  centre, the lever arm of uniformly spread Coulomb friction), independent of sliding as before.
+Options measured before choosing (raw batched physics of single_object, 256 envs, one thread, CPU
+time, interleaved with axis_aligned; env HL steps/s in parentheses): this 12-gon -5 % (env -5 to -10 %);
+a 16-gon (k = 8: spread 2.0 %, turn 2.9 deg, breakaway bias 9.8 deg) -11 % (env -12 %), over the
+budget of ~10 %; the 12-gon with islands on -14 %. A floor contact (a slide-z dof, a sphere foot on
+an explicit pair, torsional friction mu*r_eff) with elliptic cones is exactly isotropic with the
+ellipsoidal limit surface, but costs -20 to -23 % and `cone` is scene-wide: the Go2 world must keep
+its pyramidal cones (its LL policy is trained with them; caiman.sim.go2 measures elliptic at half
+the throughput), and a pyramidal contact is an L1 diamond (45 deg / 0 deg travel 1.42). Force-limited
+dampers along k directions (the cart's scheme) need no constraint rows (-2 %) but implicitfast
+integrates several of them on off-axis directions wrongly in MuJoCo 4.1.0 (k = 8: a slide at 45 deg
+travels 1.20x as far as at 0 deg; 1.00x under implicit). The Go2 world uses the same rows.
+
+Ground friction of the cart: Coulomb-like dampers on sites of the cart (velocity actuators with
+ctrl 0, a high gain and a force range), in the cart's frame (a coast at 1 m/s along or across it
+goes the same way at any yaw): at the rear axle (two fixed wheels) mu*N across the wheels and rho*N
+along them; at the front axle (two casters) rho*N in both directions; a small yaw term for the rear
+wheels turning in opposite directions. N is half the weight on each axle. ground_friction does not
+apply to it.
 
 robot: go2 swaps the planar base for caiman.sim.go2's model (free base body "robot", 12 PD position
 servos) in the same world. Its trunk is its only geom that touches the object and the walls (the
@@ -61,6 +89,10 @@ class RobotGeometry:
 
 ROBOT = RobotGeometry()
 
+# Isotropic box: the number k of equally spaced directions carrying its sliding friction (even, so that
+# x and y are among them); the friction set is a regular 2k-gon. See "Ground friction" above.
+FRICTION_DIRECTIONS = 6
+
 CART_WHEEL_RADIUS = 0.06  # m
 CART_AXLE_INSET = 0.08  # m, axle distance from the cart's front and rear faces
 CART_V_EPS = 0.02  # m/s, speed at which a cart damper reaches its Coulomb limit
@@ -71,6 +103,7 @@ ROBOT_JOINTS = ("robot_x", "robot_y", "robot_yaw")
 OBJECT_JOINTS = ("object_x", "object_y", "object_yaw")
 COMMAND_ACTUATORS = ("cmd_vx", "cmd_vy", "cmd_wz")
 CART_DAMPERS = ("cart_rear_lat", "cart_rear_roll", "cart_front_x", "cart_front_y", "cart_yaw")
+OBJECT_FRICTION_TENDON = "object_slide"  # prefix of the isotropic box's friction tendons
 SENSOR_ROBOT_OBJECT = "robot_object_contact"
 SENSOR_OBJECT_WALL = "object_wall_contact"
 SENSOR_PUSH_FORCE = ("robot_force_x", "robot_force_y", "robot_torque_z")  # planar: the base's servo forces
@@ -100,9 +133,42 @@ def object_radius(obj: ObjectSpec) -> float:
 
 
 def box_frictionloss(obj: ObjectSpec, mass: float, mu: float) -> tuple[float, float, float]:
-    """Joint frictionloss (N, N, Nm) of a planar box of this mass and Coulomb coefficient."""
+    """Axis-aligned model: joint frictionloss (N, N, Nm) of a planar box of this mass and Coulomb coefficient."""
     f = mu * mass * GRAVITY
     return f, f, f * footprint_lever_arm(obj.size[0], obj.size[1])
+
+
+def friction_directions() -> np.ndarray:
+    """The isotropic box's FRICTION_DIRECTIONS friction directions (rad): equally spaced on [0, pi), 0 and
+    pi/2 (the slide joints' axes) among them."""
+    return np.pi * np.arange(FRICTION_DIRECTIONS) / FRICTION_DIRECTIONS
+
+
+def friction_tendon_directions() -> np.ndarray:
+    """The directions (rad) that the isotropic box's fixed tendons carry: all but the x and y axes, whose
+    friction sits on the slide joints themselves."""
+    d = friction_directions()
+    return d[(d != 0) & (d != np.pi / 2)]
+
+
+def box_friction(obj: ObjectSpec, mass, mu) -> tuple[np.ndarray, np.ndarray]:
+    """The box's ground friction as MuJoCo frictionloss, for masses (kg) and coefficients that broadcast:
+    on the dofs x, y, yaw (..., 3) (N, N, Nm) and on the friction tendons, in the order of
+    friction_tendon_directions (..., k - 2) (N).
+
+    isotropic: each of the k = FRICTION_DIRECTIONS directions carries w = mu m g pi / (2 k), so that the
+    force resisting a slide at heading h, w * sum_i |cos(h - a_i)|, averages mu m g over headings and stays
+    within a factor 1 / cos(pi / 2k) (3.5 % for k = 6) of it; axis_aligned: mu m g on x and y, no tendons.
+    Yaw, either way: mu m g r_eff (footprint_lever_arm).
+    """
+    f = np.asarray(mu * mass * GRAVITY, dtype=float)
+    torque = f * footprint_lever_arm(obj.size[0], obj.size[1])
+    if obj.ground_friction == "axis_aligned":
+        return np.stack([f, f, torque], axis=-1), np.zeros((*f.shape, 0))
+    k = FRICTION_DIRECTIONS
+    w = f * (np.pi / (2 * k))
+    tendons = np.repeat(w[..., None], k - 2, axis=-1)
+    return np.stack([w, w, torque], axis=-1), tendons
 
 
 def cart_damper_limits(obj: ObjectSpec, mass: float, mu: float) -> np.ndarray:
@@ -132,12 +198,15 @@ def _v(*xs: float) -> str:
     return " ".join(f"{x:.6g}" for x in xs)
 
 
-def _planar_joints(prefix: str, frictionloss: tuple[float, float, float] | None = None) -> str:
+def _planar_joints(
+    prefix: str, frictionloss: tuple[float, float, float] | None = None, digits: int = 6
+) -> str:
     fl = frictionloss or (0.0, 0.0, 0.0)
+    g = f".{digits}g"
     return (
-        f'<joint name="{prefix}_x" type="slide" axis="1 0 0" frictionloss="{fl[0]:.6g}"/>\n'
-        f'<joint name="{prefix}_y" type="slide" axis="0 1 0" frictionloss="{fl[1]:.6g}"/>\n'
-        f'<joint name="{prefix}_yaw" type="hinge" axis="0 0 1" frictionloss="{fl[2]:.6g}"/>\n'
+        f'<joint name="{prefix}_x" type="slide" axis="1 0 0" frictionloss="{fl[0]:{g}}"/>\n'
+        f'<joint name="{prefix}_y" type="slide" axis="0 1 0" frictionloss="{fl[1]:{g}}"/>\n'
+        f'<joint name="{prefix}_yaw" type="hinge" axis="0 0 1" frictionloss="{fl[2]:{g}}"/>\n'
     )
 
 
@@ -160,10 +229,13 @@ def _robot_body() -> str:
 
 def _box_object(obj: ObjectSpec) -> str:
     sx, sy, sz = obj.size
-    fl = box_frictionloss(obj, obj.mass, obj.friction)
+    if obj.ground_friction == "axis_aligned":  # the model before ObjectSpec.ground_friction, to the digit
+        fl, digits = box_frictionloss(obj, obj.mass, obj.friction), 6
+    else:
+        fl, digits = tuple(box_friction(obj, obj.mass, obj.friction)[0]), 12
     return f"""
     <body name="object" pos="0 0 {sz / 2:.6g}">
-      {_planar_joints("object", fl)}
+      {_planar_joints("object", fl, digits)}
       <inertial pos="0 0 0" mass="{obj.mass:.6g}" diaginertia="{_box_inertia(obj.mass, sx, sy, sz)}"/>
       <geom name="object_box" type="box" size="{_v(sx / 2, sy / 2, sz / 2)}" material="box"
             contype="{PUSH_BITS}" conaffinity="{PUSH_BITS}" friction="0.5 0.005 0.0001"/>
@@ -208,6 +280,33 @@ def _cart_object(obj: ObjectSpec) -> str:
       <site name="cart_front_axle" pos="{_v(x_axle, 0, r)}" size="0.02"/>
       <site name="cart_centre" pos="0 0 {r:.6g}" size="0.02"/>
     </body>"""
+
+
+def _isotropic_box(obj: ObjectSpec) -> bool:
+    return obj.kind == "box" and obj.ground_friction == "isotropic"
+
+
+def object_friction_tendons(model: mujoco.MjModel) -> np.ndarray:
+    """Ids of the isotropic box's friction tendons in a compiled scene (empty for the other models)."""
+    prefix = OBJECT_FRICTION_TENDON + "_"
+    return np.array(
+        [i for i in range(model.ntendon) if model.tendon(i).name.startswith(prefix)], dtype=np.int64
+    )
+
+
+def _box_tendons(obj: ObjectSpec) -> str:
+    """The isotropic box's fixed tendons (x cos a + y sin a) with frictionloss, one per tendon direction."""
+    if not _isotropic_box(obj):
+        return ""
+    forces = box_friction(obj, obj.mass, obj.friction)[1]
+    lines = []
+    for a, f in zip(friction_tendon_directions(), forces, strict=True):
+        lines.append(
+            f'<fixed name="{OBJECT_FRICTION_TENDON}_{round(math.degrees(a) * 10):04d}" frictionloss="{f:.12g}">'
+            f'<joint joint="object_x" coef="{math.cos(a):.15g}"/>'
+            f'<joint joint="object_y" coef="{math.sin(a):.15g}"/></fixed>'
+        )
+    return "\n  <tendon>\n    " + "\n    ".join(lines) + "\n  </tendon>"
 
 
 def _cart_actuators(obj: ObjectSpec) -> str:
@@ -280,6 +379,8 @@ def _planar_robot(task: TaskSpec) -> tuple[str, str, str, str]:
     lim = task.command_limits
     r = ROBOT
     option = f'<option timestep="{task.physics_dt:.6g}" integrator="implicitfast" gravity="0 0 {-GRAVITY}"/>'
+    if _isotropic_box(task.object):  # its friction rows make islands cost more than they save (docstring)
+        option = option[:-2] + '>\n    <flag island="disable"/>\n  </option>'
     actuators = f"""<velocity name="cmd_vx" site="robot_base" gear="1 0 0 0 0 0" kv="{r.kv_xy:.6g}"
               ctrlrange="{_v(-lim.vx, lim.vx)}" forcerange="{_v(-r.force_limit, r.force_limit)}"/>
     <velocity name="cmd_vy" site="robot_base" gear="0 1 0 0 0 0" kv="{r.kv_xy:.6g}"
@@ -366,7 +467,7 @@ def build_mjcf(task: TaskSpec) -> str:
     <body name="target" mocap="true" pos="{_v(tx, ty, 0.12)}">
       <geom name="target_marker" type="sphere" size="0.12" material="target" contype="0" conaffinity="0"/>
     </body>
-  </worldbody>
+  </worldbody>{_box_tendons(obj)}
   <actuator>
     {robot_actuators}
     {cart_xml}

@@ -65,3 +65,34 @@ def metric_history(run_id: str, key: str) -> pd.DataFrame:
     hist = retry_locked(c.get_metric_history)(run_id, key)
     frame = pd.DataFrame([(m.step, m.value) for m in hist], columns=["step", "value"])
     return frame.sort_values("step", kind="stable").reset_index(drop=True)
+
+
+def eval_iterations(iterations: int, eval_interval: int) -> list[int]:
+    """The iterations a complete run evaluates at: 0, every `eval_interval`, and the last one
+    (the trainer's schedule, caiman.learn.trainer.Trainer.train)."""
+    return sorted({0, *range(eval_interval, iterations + 1, eval_interval), iterations})
+
+
+def missing_history(run_id: str, iterations: int, eval_interval: int) -> str | None:
+    """Why a run's MLflow history is shorter than its spec implies (None when complete): every
+    iteration 0..N must have its progress marker and every scheduled evaluation its success rate."""
+    evals = set(metric_history(run_id, "eval/success_rate")["step"].astype(int))
+    progress = set(metric_history(run_id, PROGRESS_KEY)["step"].astype(int))
+    return short_history(evals, progress, iterations, eval_interval)
+
+
+def short_history(
+    evals: set[int], progress: set[int] | None, iterations: int, eval_interval: int
+) -> str | None:
+    """The words for a history with evaluations `evals` and progress markers `progress` (None: not
+    known, as in an export) that falls short of the schedule; None when it is complete."""
+    expected = eval_iterations(iterations, eval_interval)
+    got = [it for it in expected if it in evals]
+    parts = []
+    if len(got) < len(expected):
+        parts.append(f"evaluations {len(got)}/{len(expected)}")
+    if progress is not None:
+        trained = len(progress & set(range(iterations + 1)))
+        if trained < iterations + 1:
+            parts.append(f"iterations logged {trained}/{iterations + 1}")
+    return ", ".join(parts) or None

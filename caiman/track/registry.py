@@ -1,5 +1,6 @@
 """The Model Registry: residual dynamics models as `residual-<task>` (for transfer to new tasks) and
-low-level policies as `lowlevel-<robot>`.
+low-level policies as `lowlevel-<robot>` (default profile) or `lowlevel-<robot>-<profile>`
+(caiman.lowlevel.spec.lowlevel_model_name).
 
 Each finished CAIMAN run adds one version and the alias `seed<k>`. `latest` is MLflow's reserved
 alias for the newest version: `models:/residual-<task>@latest` resolves to it without being set.
@@ -43,9 +44,13 @@ def register_version(
     return str(version.version)
 
 
-def resolve_version(name: str, alias: str, filename: str, hint: str, field: str) -> tuple[str, Path]:
+def resolve_version(
+    name: str, alias: str, filename: str, hint: str, field: str, tags: dict[str, str] | None = None
+) -> tuple[str, Path]:
     """(version, local path of `filename`) of `name@alias` ('latest': the newest version), downloaded
-    from the configured store; a missing model or one from outside the store is a SpecError on `field`."""
+    from the configured store; a missing model or one from outside the store is a SpecError on `field`.
+    With `tags`, only versions carrying all of them count ('latest' and 'run:<hash>' skip the others;
+    an alias naming one is a SpecError)."""
     import mlflow
 
     uri = tracking_uri()
@@ -59,6 +64,7 @@ def resolve_version(name: str, alias: str, filename: str, hint: str, field: str)
             versions = retry_locked(c.search_model_versions)(f"name = '{name}'")
             if pinned is not None:
                 versions = [v for v in versions if v.tags.get("caiman.hash") == pinned]
+            versions = [v for v in versions if _has_tags(v, tags)]
             if not versions:
                 raise LookupError
             mv = max(versions, key=lambda v: int(v.version))  # runs of one hash train the same weights
@@ -66,9 +72,17 @@ def resolve_version(name: str, alias: str, filename: str, hint: str, field: str)
             mv = retry_locked(c.get_model_version_by_alias)(name, alias)
     except Exception:
         raise SpecError(field, f"no registered model {name}@{alias} in {uri}; {hint}") from None
+    if not _has_tags(mv, tags):
+        have = ", ".join(f"{k}={mv.tags.get(k)!r}" for k in tags or {})
+        want = ", ".join(f"{k}={v!r}" for k, v in (tags or {}).items())
+        raise SpecError(field, f"{name}@{alias} is version {mv.version} with {have}, not {want}; {hint}")
     check_in_store(c, mv, field)
     local = mlflow.artifacts.download_artifacts(artifact_uri=f"models:/{name}/{mv.version}", tracking_uri=uri)
     return str(mv.version), Path(local) / filename
+
+
+def _has_tags(mv, tags: dict[str, str] | None) -> bool:
+    return all(mv.tags.get(k) == v for k, v in (tags or {}).items())
 
 
 def model_version(name: str, version: str):

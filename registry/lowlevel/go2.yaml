@@ -101,6 +101,9 @@ train:
     critic_hidden_dims: [128, 64, 32]
     activation: elu
 
+# A profile other than default registers its policy as lowlevel-go2-<profile> (never lowlevel-go2,
+# which a Go2 HL run loads) and reports it in reports/lowlevel-go2-<profile> (caiman/lowlevel/spec.py
+# lowlevel_model_name, caiman/lowlevel/report.py default_report_folder).
 profiles:
   smoke:
     description: Tiny budget for tests and CI; every code path runs, a gait is not expected.

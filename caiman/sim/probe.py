@@ -1,0 +1,190 @@
+"""`caiman probe task`: how solvable and how discoverable a task is, without any learning.
+
+Three scripted policies run on the real env (domain randomisation on, as in training):
+- scripted: the hand-written pusher with its wall detours (caiman.sim.scripted): is the task
+  solvable in its episode length? Success is judged as in evaluation, at the episode's end.
+- straight: the same pusher blind to the walls: do the walls block the direct push?
+- random-direction: the wall-blind pusher aimed at a pseudo-target in a random direction, redrawn
+  every 2 to 6 s. It stands in for a policy that pushes (as a CAI bonus rewards) but has not found
+  the sparse reward yet. Its discovery rate is the share of HL steps at which the object is within
+  eps_s of the target: how often the task reward is seen by undirected pushing.
+
+Each estimate runs batches of episodes until its relative standard error is at most `rel_error`
+(or `max_episodes` are spent; the error reached is reported either way). A rate's error is taken
+over episodes (the mean of per-episode step shares), since the steps of one episode are correlated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from caiman.sim.env import PushEnv
+from caiman.sim.scripted import ScriptedPusher
+from caiman.spec import TaskSpec
+
+TARGET = slice(12, 14)  # the target inside the HL observation (Table I order)
+OBJECT = slice(9, 11)
+PSEUDO_TARGET_M = 3.0  # how far ahead of the object the random pusher aims (m)
+REDRAW_S = (2.0, 6.0)  # a new random direction after this long (s)
+
+
+class RandomDirectionPusher:
+    """The wall-blind scripted pusher driving each object toward its own random direction."""
+
+    def __init__(self, task: TaskSpec, num_envs: int, seed: int):
+        self.pusher = ScriptedPusher(task.model_copy(update={"walls": []}))
+        self.rng = np.random.default_rng(seed)
+        lo, hi = (round(s / task.hl_dt) for s in REDRAW_S)
+        self.redraw = (lo, hi)
+        self.angle = self.rng.uniform(-np.pi, np.pi, num_envs)
+        self.left = self.rng.integers(lo, hi + 1, num_envs)
+
+    def __call__(self, obs: TensorDict) -> torch.Tensor:
+        due = self.left <= 0
+        if due.any():
+            self.angle[due] = self.rng.uniform(-np.pi, np.pi, int(due.sum()))
+            self.left[due] = self.rng.integers(self.redraw[0], self.redraw[1] + 1, int(due.sum()))
+        self.left -= 1
+        policy = obs["policy"].clone()
+        po = policy[:, OBJECT].numpy().astype(np.float64)
+        aim = po + PSEUDO_TARGET_M * np.stack([np.cos(self.angle), np.sin(self.angle)], axis=1)
+        policy[:, TARGET] = torch.from_numpy(aim.astype(np.float32))
+        return self.pusher(TensorDict({"policy": policy}, batch_size=obs.batch_size))
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A mean over episodes, its relative standard error and the episodes it took."""
+
+    value: float
+    rel_error: float
+    episodes: int
+
+
+@dataclass(frozen=True)
+class TaskProbe:
+    task: str
+    episode_s: float
+    scripted_success: float
+    straight_success: float | None  # None: the task has no walls
+    discovery_rate: float
+    scripted: Estimate
+    straight: Estimate | None
+    discovery: Estimate
+
+    def as_dict(self) -> dict:
+        """Plain data; an error that could not be estimated (no variance yet) is None."""
+
+        def finite(x):
+            if isinstance(x, dict):
+                return {k: finite(v) for k, v in x.items()}
+            return None if isinstance(x, float) and not math.isfinite(x) else x
+
+        return finite(asdict(self))
+
+
+def _rel_error(values: np.ndarray) -> float:
+    mean = float(values.mean())
+    if len(values) < 2:
+        return math.inf
+    se = float(values.std(ddof=1)) / math.sqrt(len(values))
+    return se / mean if mean > 0 else math.inf
+
+
+def episode_outcomes(
+    task: TaskSpec, policy_for, episodes: int, num_envs: int, seed: int, nthread: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(success at the episode's end, share of steps at the target) for `episodes` full episodes of
+    `policy_for(num_envs)` on a fresh env; envs start desynchronised only by their own resets."""
+    n = min(num_envs, episodes)
+    env = PushEnv(task, n, seed, nthread=nthread)
+    policy = policy_for(n)
+    success, share = [], []
+    at_target = np.zeros(n)
+    steps = np.zeros(n)
+    obs = env.get_observations()
+    with torch.inference_mode():
+        while len(success) < episodes:
+            obs, _, dones, extras = env.step(policy(obs))
+            at_target += extras["success"].numpy()
+            steps += 1
+            for i in np.flatnonzero(dones.numpy()):
+                if len(success) < episodes:
+                    success.append(float(extras["success"][i]) * (not bool(extras["unstable"][i])))
+                    share.append(at_target[i] / steps[i])
+                at_target[i] = steps[i] = 0
+    return np.array(success), np.array(share)
+
+
+def _estimate(
+    task: TaskSpec,
+    policy_for,
+    pick: int,
+    rel_error: float,
+    batch: int,
+    max_episodes: int,
+    seed: int,
+    nthread: int | None,
+    stop_at_certainty: bool = False,
+) -> Estimate:
+    """Batches of `batch` episodes (seeds seed, seed+1, ...) until the relative error is reached."""
+    values: list[np.ndarray] = []
+    k = 0
+    while True:
+        outcome = episode_outcomes(task, policy_for, batch, batch, seed + k, nthread)[pick]
+        values.append(outcome)
+        k += 1
+        allv = np.concatenate(values)
+        err = _rel_error(allv)
+        certain = stop_at_certainty and allv.min() == allv.max()  # all 0 or all 1: no variance to shrink
+        if err <= rel_error or len(allv) >= max_episodes or (certain and len(allv) >= 2 * batch):
+            return Estimate(float(allv.mean()), err, len(allv))
+
+
+def probe_task(
+    task: TaskSpec,
+    rel_error: float = 0.1,
+    batch: int = 256,
+    max_episodes: int = 65536,
+    seed: int = 0,
+    nthread: int | None = None,
+) -> TaskProbe:
+    """The scripted pusher's success, the wall-blind pusher's success (walls only) and the
+    random-direction pusher's discovery rate on `task`, each to `rel_error` where affordable."""
+    args = (rel_error, batch, max_episodes, seed, nthread)
+    scripted = _estimate(task, lambda n: ScriptedPusher(task), 0, *args, stop_at_certainty=True)
+    straight = None
+    if task.walls:
+        blind = task.model_copy(update={"walls": []})
+        straight = _estimate(task, lambda n: ScriptedPusher(blind), 0, *args, stop_at_certainty=True)
+    discovery = _estimate(task, lambda n: RandomDirectionPusher(task, n, seed + 17), 1, *args)
+    return TaskProbe(
+        task.name,
+        task.episode_s,
+        scripted.value,
+        None if straight is None else straight.value,
+        discovery.value,
+        scripted,
+        straight,
+        discovery,
+    )
+
+
+def format_probe(probe: TaskProbe) -> str:
+    """Plain-text lines of a TaskProbe."""
+
+    def line(label: str, est: Estimate, what: str) -> str:
+        err = "inf" if math.isinf(est.rel_error) else f"{est.rel_error:.1%}"
+        return f"  {label:<18}{est.value:.4g} {what} (rel. error {err}, {est.episodes} episodes)"
+
+    lines = [f"{probe.task} ({probe.episode_s:g} s episodes):"]
+    lines.append(line("scripted pusher", probe.scripted, "success at the episode's end"))
+    if probe.straight is not None:
+        lines.append(line("wall-blind pusher", probe.straight, "success (walls block it when ~0)"))
+    lines.append(line("random direction", probe.discovery, "of steps at the target (discovery rate)"))
+    return "\n".join(lines)

@@ -1,0 +1,63 @@
+"""`caiman probe task`: scripted and random-direction pushers on real scenes, no learning."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import torch
+
+from caiman.catalog import Catalog
+from caiman.sim.env import PushEnv
+from caiman.sim.probe import RandomDirectionPusher, episode_outcomes, probe_task
+
+
+def test_random_direction_pusher_pushes_in_changing_directions() -> None:
+    task = Catalog().task("single_object")
+    env = PushEnv(task, 8, seed=0, nthread=1)
+    pusher = RandomDirectionPusher(task, 8, seed=1)
+    obs, contact, angles = env.get_observations(), 0.0, []
+    start = env.object_pose()[:, :2].copy()
+    with torch.inference_mode():
+        for _ in range(60):
+            angles.append(pusher.angle.copy())
+            obs, _, _, extras = env.step(pusher(obs))
+            contact += float(extras["contact"].float().mean())
+    changed = (np.diff(np.stack(angles), axis=0) != 0).any(axis=0)
+    assert changed.all()  # every env got a new direction within 60 steps (redrawn every 2-6 s)
+    assert contact / 60 > 0.2  # it does push
+    moved = np.linalg.norm(env.object_pose()[:, :2] - start, axis=1)
+    assert (moved > 0.5).mean() >= 0.5
+
+
+def test_probe_separates_solvable_from_blocked_and_counts_steps_at_target() -> None:
+    wall = Catalog().task("single_wall")
+    probe = probe_task(wall, rel_error=1.0, batch=32, max_episodes=64)
+    assert probe.straight_success == 0.0  # the wall blocks the direct push
+    assert probe.scripted_success > 0.0  # the detour gets round it
+    free = probe_task(Catalog().task("single_object"), rel_error=0.3, batch=64, max_episodes=256)
+    assert free.scripted_success >= 0.9 and free.straight_success is None
+    assert 0 < free.discovery_rate < 0.2
+    assert free.discovery.rel_error <= 0.3 or free.discovery.episodes == 256
+
+
+def test_episode_outcomes_share_matches_a_policy_that_sits_on_the_target() -> None:
+    """An object placed within eps_s of its target and left alone: every step is at the target."""
+    task = Catalog().task("single_object")
+    on_target = task.model_copy(
+        update={"object_init": task.object_init.model_copy(update={"x": (4.5, 4.5), "y": (0.0, 0.0)})}
+    )
+    on_target = on_target.model_copy(
+        update={"target": on_target.target.model_copy(update={"xy": (4.5, 0.0)})}
+    )
+    success, share = episode_outcomes(on_target, lambda n: lambda obs: torch.zeros(n, 3), 4, 4, seed=0)
+    assert success.tolist() == [1.0] * 4 and share.tolist() == [1.0] * 4
+
+
+def test_cli_probe_json_has_the_keys(cli) -> None:
+    res = cli("probe", "task", "single_object", "--json", "--batch", "16", "--max-episodes", "16")
+    assert res.code == 0, res.err
+    data = json.loads(res.out)
+    assert {"scripted_success", "discovery_rate", "straight_success"} <= set(data)
+    bad = cli("probe", "task", "single_object", "--set", "method.sigma=0.1")
+    assert bad.code == 2 and "task.* overrides only" in bad.err
