@@ -212,6 +212,15 @@ class RandomizationSpec(Strict):
         return value
 
 
+class ArenaSpec(Strict):
+    """An axis-aligned box the object must stay in; leaving it ends the episode as a failure."""
+
+    x: Range = Field(description="x range the object's centre may take (m)")
+    y: Range = Field(description="y range the object's centre may take (m)")
+
+    _ranges = field_validator("x", "y")(_check_range)
+
+
 class CommandLimits(Strict):
     """Symmetric limits of the HL command (base velocity in the robot frame)."""
 
@@ -251,6 +260,14 @@ class TaskSpec(Strict):
     w1: float = Field(description="task-reward weight w1 (Table II: 15 single object, 40 with walls)")
     randomization: RandomizationSpec = Field(default_factory=RandomizationSpec)
     command_limits: CommandLimits = Field(default_factory=CommandLimits)
+    arena: ArenaSpec | None = Field(
+        default=None,
+        description="object out-of-bounds termination: an object whose centre leaves this box ends its "
+        "episode at once, as a failure and a true terminal (no value bootstrap); null: episodes end by "
+        "timeout only",
+    )
+
+    hash_neutral: ClassVar[dict[str, Any]] = {"arena": None}
 
     @model_validator(mode="after")
     def _timing(self) -> TaskSpec:

@@ -220,3 +220,24 @@ def test_state_dict_resumes_exactly_with_randomised_mass_and_friction(task) -> N
         assert np.array_equal(ra[0]["full"].numpy(), rb[0]["full"].numpy())
         assert np.array_equal(ra[2].numpy(), rb[2].numpy())
     assert np.array_equal(a.object_friction, b.object_friction) and (a.episode_length_buf < 6).sum() == N // 2
+
+
+def test_an_object_leaving_the_arena_ends_its_episode_as_a_terminal_failure() -> None:
+    """task.arena: the episode of an env whose object is outside ends at once, not as a timeout
+    (so PPO does not bootstrap it), unsuccessful; envs inside run on, and no arena changes nothing."""
+    from caiman.spec import ArenaSpec
+
+    task = Catalog().task("single_object")
+    inside = task.model_copy(update={"arena": ArenaSpec(x=(0.0, 6.0), y=(-3.0, 3.0))})
+    env = PushEnv(inside, 4, seed=0, nthread=1)
+    for _ in range(5):
+        _, _, dones, extras = env.step(torch.zeros(4, 3))
+        assert not dones.any() and not extras["out_of_bounds"].any()
+    env.place([2], obj=np.array([6.5, 0.0, 0.0]))  # outside the arena's x range
+    _, rewards, dones, extras = env.step(torch.zeros(4, 3))
+    assert dones.tolist() == [0, 0, 1, 0] and extras["out_of_bounds"].tolist() == [False, False, True, False]
+    assert not extras["time_outs"].any() and not extras["success"][2] and rewards[2] == 0
+    assert extras["log"]["env/out_of_bounds"] == 1.0
+    plain = PushEnv(task, 4, seed=0, nthread=1)
+    plain.place([2], obj=np.array([6.5, 0.0, 0.0]))
+    assert not plain.step(torch.zeros(4, 3))[2].any()

@@ -393,6 +393,7 @@ class Trainer:
                 )
                 sums["train/success_step"] += extras["success"].float().mean().item()
                 sums["env/unstable_resets"] += extras["unstable"].float().sum().item()
+                sums["env/out_of_bounds"] += extras["out_of_bounds"].float().sum().item()
                 if len(done_ids):
                     finished += len(done_ids)
                     sums["_episode_success"] += extras["success"][done_ids].float().sum().item()
@@ -402,10 +403,11 @@ class Trainer:
         t1 = time.perf_counter()
         losses = self.alg.update()
         learn_s = time.perf_counter() - t1
-        metrics = {
-            k: v / steps for k, v in sums.items() if not k.startswith("_") and k != "env/unstable_resets"
-        }
+        counts = ("env/unstable_resets", "env/out_of_bounds")  # totals per iteration, not means
+        metrics = {k: v / steps for k, v in sums.items() if not k.startswith("_") and k not in counts}
         metrics["env/unstable_resets"] = sums["env/unstable_resets"]
+        if self.run.task.arena is not None:
+            metrics["env/out_of_bounds"] = sums["env/out_of_bounds"]
         if finished:
             metrics["episode/success"] = sums["_episode_success"] / finished
             metrics["episode/final_distance"] = sums["_episode_distance"] / finished

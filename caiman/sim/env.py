@@ -19,7 +19,8 @@ step() returns (obs, rewards, dones, extras): rewards is the sparse success indi
 instability), which are reset inside step, so obs are post-reset. extras describe this step before
 any reset: time_outs, success, achieved_velocity (robot vx, vy, wz, world frame, end of step),
 next_state (s_h at the end of the step), contact (robot-object contact at any physics step of the
-HL step, from a MuJoCo contact sensor sampled every substep), final_distance, unstable (envs reset
+HL step, from a MuJoCo contact sensor sampled every substep), final_distance, out_of_bounds (the
+object left the task's arena: a terminal, not a timeout), unstable (envs reset
 because MuJoCo auto-reset them, raised, or produced NaN / runaway states; their next_state rows are
 a finite stand-in and must be filtered out) and log (scalar floats for rsl-rl's logger).
 """
@@ -172,10 +173,11 @@ class PushEnv(VecEnv):
             s[unstable] = self._last_state[unstable]
             dist[unstable] = np.linalg.norm(s[unstable, 3:5] - self.target[unstable], axis=1)
 
+        out = self._out_of_bounds(s) & ~unstable
         self.prev_action = cmd
         self.episode_length_buf += 1
-        timeouts = (self.episode_length_buf >= self.max_episode_length).cpu().numpy() & ~unstable
-        dones = timeouts | unstable
+        timeouts = (self.episode_length_buf >= self.max_episode_length).cpu().numpy() & ~unstable & ~out
+        dones = timeouts | unstable | out
         done_ids = np.flatnonzero(dones)
         if done_ids.size:
             self._reset_ids(done_ids)
@@ -188,6 +190,8 @@ class PushEnv(VecEnv):
             "env/unstable_resets": float(unstable.sum()),
             "env/contact_rate": float(contact.mean()),
         }
+        if self.task.arena is not None:
+            log["env/out_of_bounds"] = float(out.sum())
         if adv.fell is not None:
             log["env/falls"] = float(adv.fell.sum())
         if not finite.all():
@@ -205,10 +209,20 @@ class PushEnv(VecEnv):
             "contact": torch.from_numpy(contact).to(dev),
             "final_distance": torch.from_numpy(dist.astype(np.float32)).to(dev),
             "unstable": torch.from_numpy(unstable).to(dev),
+            "out_of_bounds": torch.from_numpy(out).to(dev),
             "log": log,
         }
         rewards = torch.from_numpy(success.astype(np.float32)).to(dev)
         return self._obs, rewards, torch.from_numpy(dones.astype(np.int64)).to(dev), extras
+
+    def _out_of_bounds(self, s: np.ndarray) -> np.ndarray:
+        """Envs whose object centre (in state rows `s`) has left the task's arena (none without one)."""
+        arena = self.task.arena
+        if arena is None:
+            return np.zeros(self.num_envs, bool)
+        x, y = s[:, 3], s[:, 4]
+        inside = (x >= arena.x[0]) & (x <= arena.x[1]) & (y >= arena.y[0]) & (y <= arena.y[1])
+        return ~inside
 
     def sensor_columns(self, name: str) -> slice:
         """Columns of a named sensor in `last_samples` (sensordata sampled during the last step)."""
