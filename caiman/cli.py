@@ -13,7 +13,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from caiman import __version__
+from caiman import __version__, help_format  # noqa: F401 (importing it shows flags without <bool>)
 from caiman.catalog import Catalog
 from caiman.errors import SpecError
 from caiman.orchestrate.expand import expand, select
@@ -22,6 +22,7 @@ from caiman.overrides import parse_set_args
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
+    invoke_without_command=True,  # `caiman --version` alone reaches root(); anything else needs a command
     pretty_exceptions_enable=False,
     help="Causal action influence for whole-body object pushing, on MuJoCo.",
 )
@@ -49,17 +50,10 @@ class State:
         return Catalog.from_env(cls.registry)
 
 
-def _version(value: bool) -> None:
-    if value:
-        typer.echo(f"caiman {__version__}")
-        raise typer.Exit()
-
-
 @app.callback()
 def root(
-    version: Annotated[
-        bool, typer.Option("--version", callback=_version, is_eager=True, help="print the version and exit")
-    ] = False,
+    ctx: typer.Context,
+    version: Annotated[bool, typer.Option("--version", help="print the version and exit")] = False,
     registry: Annotated[
         list[Path] | None,
         typer.Option(
@@ -68,6 +62,12 @@ def root(
     ] = None,
 ) -> None:
     """caiman: sweeps of CAIMAN and its baselines, tracked in MLflow."""
+    # not an eager callback: click checks the command name first, so `--version true` is an error
+    if version:
+        typer.echo(f"caiman {__version__}")
+        raise typer.Exit()
+    if ctx.invoked_subcommand is None:
+        ctx.fail("Missing command.")
     State.registry = list(registry or [])
 
 
@@ -137,7 +137,7 @@ def run(
     """Train one (task, method, seed) into MLflow experiment `adhoc`, resuming it if it exists."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from caiman.orchestrate.execute import check_workdir, execute
+    from caiman.orchestrate.execute import LAST_SUCCESS_KEY, check_workdir, execute
     from caiman.orchestrate.expand import resolve_single
     from caiman.track.store import check_reachable
 
@@ -157,9 +157,10 @@ def run(
         job = bar.add_task("train", total=spec.train.iterations, info="")
 
         def progress(it: int, metrics: dict[str, float]) -> None:
-            if "eval/success_rate" in metrics:
-                last["success"] = metrics["eval/success_rate"]
-            info = f"success {last.get('success', float('nan')):.2f}"
+            for key in (LAST_SUCCESS_KEY, "eval/success_rate"):  # this iteration's eval last: it wins
+                if key in metrics:
+                    last["success"] = metrics[key]
+            info = "success " + (f"{last['success']:.2f}" if "success" in last else "-")
             if "cai/mean" in metrics:
                 info += f"  cai {metrics['cai/mean']:.2e}"
             info += f"  {metrics.get('perf/steps_per_s', 0):.0f} steps/s"
@@ -196,7 +197,7 @@ def sweep(
     """Run every RunSpec of an experiment: finished ones are skipped, unfinished ones resumed."""
     from caiman.orchestrate.execute import check_workdir
     from caiman.orchestrate.sweep import run_local
-    from caiman.track.store import check_reachable
+    from caiman.track.store import check_reachable, ensure_experiment
 
     if executor not in ("local", "ray"):
         raise SpecError("--executor", f"unknown executor {executor!r}; allowed: local, ray")
@@ -205,6 +206,8 @@ def sweep(
     )
     check_reachable()
     check_workdir()
+    # created here, from the catalog this command sees (--registry too), with the YAML's description
+    ensure_experiment(specs[0].experiment, State.catalog().experiment(experiment).description or "")
     got: list[int] = []
 
     def on_term(signum, frame):
@@ -252,12 +255,13 @@ def status(
 ) -> None:
     """The run table from MLflow: hash, status, iteration reached, last eval success, duration; missing runs too."""
     from caiman.track.query import experiment_runs, missing_history
-    from caiman.track.store import check_reachable
+    from caiman.track.store import check_reachable, store_line
 
     specs = select(
         expand(State.catalog(), experiment, profile, parse_set_args(set_ or [])), task, method, seed
     )
     check_reachable()
+    typer.echo(store_line(), err=True)
     frame = experiment_runs(specs[0].experiment)
     by_hash = {row.hash: row for row in frame.itertuples()}
     table = Table(title=f"{specs[0].experiment} (profile {specs[0].profile})")
@@ -326,6 +330,7 @@ def transfer(
     gifs: Annotated[bool, typer.Option("--gifs/--no-gifs")] = True,
 ) -> None:
     """Train CAIMAN on TARGET with the residual initialised from `residual-<from>` (and from scratch)."""
+    from caiman.orchestrate.compare import arms, format_arms
     from caiman.orchestrate.execute import check_workdir
     from caiman.orchestrate.live import LiveTable
     from caiman.orchestrate.sweep import run_local
@@ -355,6 +360,8 @@ def transfer(
         live.update(result.states, force=True)
     counts = ", ".join(f"{v} {k.lower()}" for k, v in sorted(result.counts().items()))
     typer.echo(f"transfer {specs[0].experiment} [{specs[0].profile}]: {len(specs)} runs: {counts}")
+    for line in format_arms(arms(specs)):  # the arms side by side, means over seeds
+        typer.echo(f"  {line}")
     if result.failed:
         raise typer.Exit(1)
 
@@ -366,9 +373,8 @@ def ui(
         str, typer.Option("--host", help="bind address (loopback unless you mean it)")
     ] = "127.0.0.1",
 ) -> None:
-    """The MLflow UI on the configured store, bound to 127.0.0.1 by default."""
-    import subprocess
-
+    """The MLflow UI on the configured store, bound to 127.0.0.1 by default. This process becomes the
+    MLflow server (exec): SIGTERM or Ctrl-C stops it and its workers, nothing is left behind."""
     from caiman.track.store import artifact_root, tracking_uri
 
     uri = tracking_uri()
@@ -390,10 +396,16 @@ def ui(
     root = artifact_root()
     if root:
         cmd += ["--default-artifact-root", root]
-    typer.echo(f"MLflow UI on http://{host}:{port} (store {uri}); Ctrl-C stops it")
+    typer.echo(
+        f"MLflow UI on http://{host}:{port}/#/experiments?workflowType=machine_learning "
+        f"(the Model training view; store {uri}); Ctrl-C stops it"
+    )
     # MLflow 3.18's background job workers make the server start 3x slower; the UI does not use them.
     env = {"MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false", **os.environ}
-    raise typer.Exit(subprocess.call(cmd, env=env))
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # exec, not a child: a signal to this pid reaches `mlflow server`, which forwards it to uvicorn
+    os.execve(sys.executable, cmd, env)
 
 
 def _record_trace(experiment: str, out: Path) -> None:
@@ -417,22 +429,35 @@ def report(
     all_: Annotated[bool, typer.Option("--all", help="every paper experiment present in the store")] = False,
     set_: SetOpt = None,
 ) -> None:
-    """Figures, summary.csv/md and a README from the MLflow store (or a committed histories.csv)."""
+    """Figures, summary.csv/md and a README from the MLflow store, or from the committed
+    reports/EXPERIMENT/histories.csv (with the --set overrides of its export.json) when the store holds
+    no runs of the experiment."""
     import shlex
 
     from caiman.report import build_all, build_report
-    from caiman.track.store import check_reachable, tracking_uri
+    from caiman.report.build import plan_all
+    from caiman.report.sources import ReportSource, choose_source
+    from caiman.track.store import check_reachable, store_line, tracking_uri
 
     command = shlex.join(["caiman", *sys.argv[1:]])
     if all_:
         if set_:
             raise SpecError("--set", "applies to one experiment's report, not to --all")
         check_reachable()
+        typer.echo(store_line(), err=True)
         for name in ("paper-fig4", "smoke"):
             _record_trace(name, Path("reports") / name)
-        results = build_all(Path("reports"), command=command, catalog=State.catalog())
-        if not results:
-            typer.echo(f"no caiman experiments in {tracking_uri()}")
+        plan = plan_all(Path("reports"))
+        for src in plan:
+            typer.echo(f"{src.experiment}: {src.describe(tracking_uri())}")
+        if all(src.source is None for src in plan):
+            names = ", ".join(src.experiment for src in plan)
+            raise SpecError(
+                "report --all",
+                f"no runs of {names} in {tracking_uri()} and no reports/<experiment>/histories.csv to "
+                "rebuild from: run a sweep first (caiman sweep smoke)",
+            )
+        results = build_all(Path("reports"), command=command, catalog=State.catalog(), plan=plan)
     else:
         if experiment is None:
             raise SpecError("EXPERIMENT", "name an experiment, or pass --all")
@@ -440,19 +465,27 @@ def report(
         if from_export is not None and not from_export.is_file():
             raise SpecError("--from-export", f"no such file: {from_export}")
         State.catalog().experiment(experiment)  # unknown names fail here, before anything is written
+        folder = out or Path("reports") / Path(experiment).stem
         if from_export is None:
             check_reachable()
-        if from_export is None:
-            _record_trace(experiment, out or Path("reports") / experiment)
+            typer.echo(store_line(), err=True)
+            src = choose_source(experiment, folder, overrides)
+            if src.source is None:  # neither: an empty report from the store that says so
+                src = ReportSource(experiment, "mlflow", None, overrides)
+            typer.echo(f"{experiment}: {src.describe(tracking_uri())}")
+            if src.source == "mlflow":
+                _record_trace(experiment, folder)
+        else:
+            src = ReportSource(experiment, from_export, None, overrides)
         results = [
             build_report(
                 experiment,
-                profile,
+                profile or src.profile,
                 out,
-                source=from_export or "mlflow",
-                command=command,
+                source=src.source,
+                command=command if src.source == "mlflow" or from_export is not None else None,
                 catalog=State.catalog(),
-                overrides=overrides,
+                overrides=src.overrides,
             )
         ]
     for res in results:
@@ -550,6 +583,34 @@ def bench_robot_cmd(
     typer.echo(json.dumps(result, sort_keys=True) if as_json else format_bench_robot(result, source))
 
 
+@bench_app.command("train")
+def bench_train_cmd(
+    num_envs: Annotated[str, typer.Option("--num-envs", help="comma-separated env counts")] = "128,1024,4096",
+    iterations: Annotated[int, typer.Option("--iterations", min=1, help="timed iterations")] = 3,
+    warmup: Annotated[int, typer.Option("--warmup", min=0, help="untimed iterations first")] = 2,
+    task: Annotated[str, typer.Option("--task")] = "single_wall",
+    method: Annotated[str, typer.Option("--method")] = "caiman",
+    as_json: Annotated[bool, typer.Option("--json", help="one JSON object")] = False,
+    set_: SetOpt = None,
+) -> None:
+    """Seconds per training iteration of the paper profile (evaluation amortised at its schedule) and
+    the share of each phase: physics, policy, CAI, observations/rewards, dynamics, PPO, evaluation."""
+    import json
+
+    from caiman.learn.bench import bench_train, format_bench_train
+
+    State.catalog().task(task), State.catalog().method(method)  # unknown names: one line
+    result = bench_train(
+        _int_list(num_envs, "--num-envs"),
+        iterations=iterations,
+        warmup=warmup,
+        task=task,
+        method=method,
+        sets=parse_set_args(set_ or []),
+    )
+    typer.echo(json.dumps(result, sort_keys=True) if as_json else format_bench_train(result))
+
+
 @bench_app.command("cai")
 def bench_cai_cmd(
     num_envs: Annotated[int, typer.Option("--num-envs", min=1)] = 256,
@@ -621,6 +682,32 @@ def render(
         raise SpecError("--out", f"expected a .png file, got {out}")
     render_task(spec, out)
     typer.echo(f"wrote {out}")
+
+
+@app.command()
+def play(
+    run_ref: Annotated[
+        str, typer.Argument(metavar="RUN", help="spec hash, MLflow run id, or models:/NAME/VERSION")
+    ],
+    out: Annotated[Path, typer.Option("--out", help="GIF file to write")],
+    iteration: Annotated[
+        int | None, typer.Option("--iteration", help="the policy's iteration (only the final one is stored)")
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="episode seed")] = 0,
+) -> None:
+    """One episode of a run's final policy on its task, as a GIF with iteration, success and contact."""
+    from caiman.play import play as run_play
+    from caiman.track.store import check_reachable, store_line
+
+    check_reachable()
+    res = run_play(run_ref, out, iteration, seed)
+    typer.echo(store_line(), err=True)  # after: a bad RUN stays one line on stderr
+    success = "-" if res.success is None else f"{res.success:.3f}"
+    typer.echo(
+        f"wrote {res.out}: {res.frames} frames, {res.run_name} (run {res.run_id}) at iteration "
+        f"{res.iteration}, eval success {success}; this episode: contact in {res.contact_steps} steps, "
+        f"{'at' if res.reached else 'not at'} the target at the end"
+    )
 
 
 lowlevel_app = typer.Typer(no_args_is_help=True, help="The legged low level: a velocity-tracking policy.")

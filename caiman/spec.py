@@ -394,7 +394,11 @@ class NetworkSpec(Strict):
 
 
 class ActionSpec(Strict):
-    """How the HL policy's Gaussian becomes a command, and what the action-rate penalty sees."""
+    """How the HL policy's Gaussian becomes a command, and what the action-rate penalty sees.
+
+    There is no unclipped choice: the env always clips commands to task.command_limits, the range
+    the low levels are built or trained for (the planar base's velocity actuators clamp to it too).
+    """
 
     bound: Literal["clip", "tanh"] = Field(
         default="clip",

@@ -413,8 +413,52 @@ def _param(key: str, value: Any):
     return Param(key, str(value)[:500])
 
 
-def _work(job: _Job) -> None:
-    """One worker: optimise toward `job.trials` finished (complete + pruned) trials in the study."""
+POLL_S = 5.0  # how often the driver of parallel workers looks for newly finished trials
+
+
+def trial_line(trial: Any) -> str:
+    """One finished trial in words: number, state, objective value (or the last reported one of a
+    pruned trial, and its iteration), and its params."""
+    value = trial.value
+    where = ""
+    if value is None and trial.intermediate_values:
+        step = max(trial.intermediate_values)
+        value, where = trial.intermediate_values[step], f" at iteration {step}"
+    shown = "-" if value is None else f"{value:.4f}"
+    params = "  ".join(f"{k}={_short(v)}" for k, v in sorted(trial.params.items()))
+    return f"trial {trial.number} {trial.state.name.lower()}: value {shown}{where}  {params}".rstrip()
+
+
+def _short(value: Any) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
+class TrialLines:
+    """Echo one line per trial that finished (complete, pruned, failed) since the last look; the
+    trials already finished when it was made are not repeated."""
+
+    def __init__(self, study_name: str, storage: str, echo: Callable[[str], None] | None) -> None:
+        self.study_name, self.storage, self.echo = study_name, storage, echo
+        self.seen: set[int] = set() if echo is None else {t.number for t in self._finished()}
+
+    def _finished(self) -> list[Any]:
+        import optuna
+
+        study = optuna.load_study(study_name=self.study_name, storage=_storage(self.storage))
+        return [t for t in study.get_trials(deepcopy=False) if t.state.is_finished()]
+
+    def poll(self) -> None:
+        if self.echo is None:
+            return
+        for trial in sorted(self._finished(), key=lambda t: t.number):
+            if trial.number not in self.seen:
+                self.seen.add(trial.number)
+                self.echo(trial_line(trial))
+
+
+def _work(job: _Job, after_trial: Callable[[Any, Any], None] | None = None) -> None:
+    """One worker: optimise toward `job.trials` finished (complete + pruned) trials in the study;
+    `after_trial(study, trial)` runs after each of its trials (in this process only)."""
     import optuna
     from optuna.study import MaxTrialsCallback
     from optuna.trial import TrialState
@@ -427,7 +471,10 @@ def _work(job: _Job) -> None:
     study.optimize(
         _objective(job),
         n_trials=job.n_trials,
-        callbacks=[MaxTrialsCallback(job.trials, states=(TrialState.COMPLETE, TrialState.PRUNED))],
+        callbacks=[
+            MaxTrialsCallback(job.trials, states=(TrialState.COMPLETE, TrialState.PRUNED)),
+            *([after_trial] if after_trial is not None else []),
+        ],
         catch=(Exception,),
         gc_after_trial=False,
     )
@@ -540,8 +587,9 @@ def tune(
         )
         for i in range(workers)
     ]
+    lines = TrialLines(study_name, storage_spec, echo)  # a line per trial as it finishes
     if remaining and workers == 1:
-        _work(jobs[0])
+        _work(jobs[0], after_trial=lambda study, trial: lines.poll())
     elif remaining:
         ctx = multiprocessing.get_context("spawn")
         procs = [
@@ -550,7 +598,10 @@ def tune(
         for p in procs:
             p.start()
         for p in procs:
-            p.join()
+            while p.is_alive():
+                p.join(timeout=POLL_S)
+                lines.poll()
+        lines.poll()
         bad = [p.exitcode for p in procs if p.exitcode]
         if bad:
             raise RuntimeError(f"tune workers exited with {bad}")

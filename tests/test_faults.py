@@ -107,18 +107,29 @@ def test_crash_exception_and_nan_are_retried_within_one_invocation(tmp_path: Pat
         assert metric_history(run.run_id, "reward/total").value.map(float).notna().all()
 
 
-@pytest.mark.parametrize(
-    "sig, code",
-    [pytest.param(signal.SIGINT, 130, marks=pytest.mark.soak), (signal.SIGTERM, 143)],
-    ids=["SIGINT", "SIGTERM"],
-)
-def test_driver_signal_stops_cleanly_and_a_rerun_completes(tmp_path: Path, monkeypatch, sig, code) -> None:
+def _driver_training_two_runs(tmp_path: Path, monkeypatch):
+    """A `caiman sweep` driver whose two workers have written their first checkpoints."""
     cmd, _ = _setup(tmp_path, monkeypatch, iterations=150, eval_interval=50)
     driver = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         wait_until(lambda: _progress() >= 3, 240, "both runs' first checkpoints", every=0.1)
         workers = sweep_workers(driver.pid)
         assert len(workers) == 2
+    except BaseException:
+        driver.kill()
+        driver.wait()
+        raise
+    return cmd, driver, workers
+
+
+@pytest.mark.parametrize(
+    "sig, code",
+    [pytest.param(signal.SIGINT, 130, marks=pytest.mark.soak), (signal.SIGTERM, 143)],
+    ids=["SIGINT", "SIGTERM"],
+)
+def test_driver_signal_stops_cleanly_and_a_rerun_completes(tmp_path: Path, monkeypatch, sig, code) -> None:
+    cmd, driver, workers = _driver_training_two_runs(tmp_path, monkeypatch)
+    try:
         driver.send_signal(sig)
         out, err = driver.communicate(timeout=90)
     finally:
@@ -144,12 +155,8 @@ def test_driver_signal_stops_cleanly_and_a_rerun_completes(tmp_path: Path, monke
 def test_workers_do_not_outlive_a_sigkilled_driver(tmp_path: Path, monkeypatch) -> None:
     """SIGKILL gives the driver no chance to stop its workers: each notices the driver is gone,
     marks its run FAILED "interrupted" and exits; the next sweep resumes both runs."""
-    cmd, _ = _setup(tmp_path, monkeypatch, iterations=150, eval_interval=50)
-    driver = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd, driver, workers = _driver_training_two_runs(tmp_path, monkeypatch)
     try:
-        wait_until(lambda: _progress() >= 3, 240, "both runs' first checkpoints", every=0.1)
-        workers = sweep_workers(driver.pid)
-        assert len(workers) == 2
         driver.kill()
         driver.communicate(timeout=30)
         wait_until(lambda: not any(_alive(w) for w in workers), 60, "the orphaned workers to exit")

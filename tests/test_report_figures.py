@@ -142,6 +142,27 @@ def test_cai_contact_figure(tmp_path) -> None:
         cai_contact_figure({"cai": [0.1], "contact": [0, 1]}, None, tmp_path / "bad.png")
 
 
+def test_cai_contact_figure_scaled_by_a_stated_constant(tmp_path) -> None:
+    """A trace scaled by alpha1: without contact the CAI stays near 0 (not at its own maximum), the
+    contact band spans the axes, 1 (the threshold) is marked, the title names task, run and seed."""
+    steps = np.arange(40)
+    t = {
+        "cai": 0.05 + 0.01 * np.sin(steps),
+        "contact": np.zeros(40),
+        "hl_dt": np.float64(0.2),
+        "cai_scale": np.float64(1.2e-4),
+        "cai_scale_name": np.asarray("alpha1"),
+        "title": np.asarray("single_object: run single_object-caiman-s0 [abc] (smoke), seed 0"),
+    }
+    fig = cai_contact_figure(t, None, tmp_path / "cai.png")
+    (ax,) = fig.axes
+    cai, threshold = ax.get_lines()
+    np.testing.assert_allclose(cai.get_ydata(), t["cai"])
+    assert list(threshold.get_ydata()) == [1.0, 1.0] and ax.get_ylim() == (0.0, 2.0)
+    assert ax.get_ylabel() == "CAI / alpha1 (alpha1 = 0.00012)"
+    assert ax.get_title() == "single_object: run single_object-caiman-s0 [abc] (smoke), seed 0"
+
+
 def test_build_report_includes_a_recorded_trace(tmp_path, monkeypatch) -> None:
     use_store(monkeypatch, tmp_path / "store")
     out = tmp_path / "out"

@@ -28,7 +28,13 @@ def test_cai_contact_figure_from_a_smoke_trained_run(tmp_path: Path, monkeypatch
     with np.load(path) as trace:
         assert trace["cai"].shape == trace["contact"].shape == (spec.task.episode_steps,)
         assert set(np.unique(trace["contact"])) <= {0.0, 1.0}
-        assert np.all(trace["cai_raw"] >= 0) and trace["cai"].max() <= 1.0
+        assert np.all(trace["cai_raw"] >= 0)
+        # scaled by a stated constant (the run's alpha1), not by the episode's own maximum
+        assert float(trace["cai_scale"]) == spec.method.alpha1 and str(trace["cai_scale_name"]) == "alpha1"
+        np.testing.assert_allclose(trace["cai"], trace["cai_raw"] / spec.method.alpha1)
+        assert str(trace["title"]).startswith(
+            f"single_object: run {spec.run_name} [{spec.hash}] (smoke), seed 0"
+        )
         assert trace["frames"].ndim == 4 and trace["frames"].shape[-1] == 3
 
     res = cli("report", "smoke", "--out", str(tmp_path / "rep"))

@@ -125,6 +125,7 @@ def test_axis_aligned_ground_friction_is_hash_neutral() -> None:
     legacy = with_ground_friction(task, "axis_aligned")
     before = legacy.model_dump(mode="json")
     del before["object"]["ground_friction"]  # a spec from before the field: it hashes as it did
+    del before["arena"]  # (another field added later, also at its hash-neutral value)
     assert hashed_dump(legacy) == before
     assert hashed_dump(task)["object"]["ground_friction"] == "isotropic"  # the new default is hashed
 

@@ -73,6 +73,20 @@ def test_study_finishes_and_a_rerun_continues(isolated):
     assert all("tune/objective" in r.data.metrics and "method.w5" in r.data.params for r in runs)
 
 
+def test_a_line_per_trial_as_it_finishes(isolated):
+    from caiman.tune import tune
+
+    sp = space(isolated / "space.yaml")
+    lines: list[str] = []
+    tune("smoke", sp, trials=2, cli_sets=FAST, echo=lines.append)
+    assert [line.split(":")[0] for line in lines[:2]] == ["trial 0 complete", "trial 1 complete"]
+    assert "method.noise_beta=" in lines[0] and "method.w5=" in lines[0]
+    assert lines[2].startswith("study smoke-smoke-tune: 2 complete")
+    lines.clear()
+    tune("smoke", sp, trials=3, cli_sets=FAST, echo=lines.append)  # a rerun repeats no earlier trial
+    assert [line.split(":")[0] for line in lines if line.startswith("trial ")] == ["trial 2 complete"]
+
+
 def test_pruned_trial_is_recorded(isolated):
     from caiman.tune import tune
 
@@ -99,8 +113,12 @@ def test_two_workers_share_the_journal(isolated):
     from caiman.tune import tune
 
     sp = space(isolated / "space.yaml", sampler_seed=0)
-    res = tune("smoke", sp, trials=3, workers=2, cli_sets={**FAST, "train.iterations": 1}, echo=None)
+    lines: list[str] = []
+    res = tune("smoke", sp, trials=3, workers=2, cli_sets={**FAST, "train.iterations": 1}, echo=lines.append)
     assert (res.complete, res.pruned, res.failed) == (3, 0, 0)
+    per_trial = [line for line in lines if line.startswith("trial ")]
+    assert sorted(line.split()[1] for line in per_trial) == ["0", "1", "2"], lines
+    assert lines.index(per_trial[-1]) < next(i for i, x in enumerate(lines) if x.startswith("study "))
     assert sorted(t["number"] for t in res.trials) == [0, 1, 2]
     assert len(_trial_runs(res.study)) == 3
     points = [tuple(sorted(t["params"].items())) for t in res.trials]

@@ -1,13 +1,101 @@
-"""`caiman bench cai`: the share of a training iteration spent on CAI (estimate + dynamics training)."""
+"""Training benchmarks: where one iteration's time goes (`caiman bench train`), and the CAI share
+(`caiman bench cai`), both from real training iterations of the paper profile's CAIMAN.
+
+Phases of `bench train`, summing to the iteration (their shares sum to 1):
+- physics: inside the low level's batched MuJoCo step (PushEnv.physics_s);
+- policy: the actor's sampling, rsl-rl's storage (process_env_step) and the returns;
+- cai: the CAI estimate on every step's reached state;
+- obs_reward: the rest of the rollout (observations, resets, rewards, bookkeeping);
+- dynamics: the dynamics model's gradient steps after the PPO update;
+- ppo: the PPO update;
+- eval: one evaluation at the paper's schedule (eval_episodes every eval_interval iterations),
+  amortised per iteration.
+"""
 
 from __future__ import annotations
 
 import statistics
 import tempfile
+import time
 from pathlib import Path
+from typing import Any
 
 from caiman.catalog import Catalog
 from caiman.orchestrate.expand import resolve_single
+
+PHASES = ("physics", "policy", "cai", "obs_reward", "dynamics", "ppo", "eval")
+
+
+def _trainer(task: str, method: str, num_envs: int, folder: Path, nthread: int | None, sets: dict[str, Any]):
+    from caiman.learn.trainer import Trainer
+
+    spec = resolve_single(Catalog.from_env(), task, method, 0, "paper", {"train.num_envs": num_envs, **sets})
+    return Trainer(spec, folder, sink=None, nthread=nthread)
+
+
+def _warm_up(trainer, minimum: int) -> None:
+    """At least `minimum` iterations, and until the dynamics model trains (its buffer past warm-up)."""
+    done = 0
+    while done < minimum or (
+        trainer.dynamics is not None
+        and len(trainer.dynamics.buffer) < trainer.dynamics.spec.warmup_transitions
+    ):
+        trainer._iteration()
+        done += 1
+
+
+def phase_seconds(m: dict[str, float]) -> dict[str, float]:
+    """One iteration's metrics (perf/*) as seconds per phase (eval excluded)."""
+    physics, policy, cai = m["perf/physics_s"], m["perf/policy_s"], m["perf/cai_s"]
+    return {
+        "physics": physics,
+        "policy": policy,
+        "cai": cai,
+        "obs_reward": max(0.0, m["perf/collect_s"] - physics - policy - cai),
+        "dynamics": m.get("perf/dynamics_s", 0.0),
+        "ppo": m["perf/learn_s"],
+    }
+
+
+def bench_train(
+    num_envs_list: list[int],
+    iterations: int = 3,
+    warmup: int = 2,
+    task: str = "single_wall",
+    method: str = "caiman",
+    nthread: int | None = None,
+    sets: dict[str, Any] | None = None,
+) -> dict[str, dict[str, float]]:
+    """Per env count: seconds per iteration (training plus amortised evaluation) and each phase's
+    share, medians over `iterations` timed iterations after `warmup` (and the dynamics warm-up)."""
+    out: dict[str, dict[str, float]] = {}
+    for n in num_envs_list:
+        with tempfile.TemporaryDirectory() as tmp:
+            trainer = _trainer(task, method, n, Path(tmp), nthread, sets or {})
+            _warm_up(trainer, warmup)
+            rows = [phase_seconds(trainer._iteration()) for _ in range(iterations)]
+            t = trainer.run.train
+            t0 = time.perf_counter()
+            trainer._evaluate()
+            eval_s = time.perf_counter() - t0
+        seconds = {p: statistics.median(r[p] for r in rows) for p in PHASES if p != "eval"}
+        seconds["eval"] = eval_s / t.eval_interval
+        total = sum(seconds.values())
+        result = {"s_per_iteration": total, "eval_run_s": eval_s, "iterations": iterations}
+        result.update({f"{p}_share": seconds[p] / total for p in PHASES})
+        result.update({f"{p}_s": seconds[p] for p in PHASES})
+        out[str(n)] = result
+    return out
+
+
+def format_bench_train(results: dict[str, dict[str, float]]) -> str:
+    """A plain-text table of bench_train's results."""
+    head = f"{'envs':>6} {'s/iter':>8} " + " ".join(f"{p:>10}" for p in PHASES)
+    lines = [head]
+    for n, r in results.items():
+        shares = " ".join(f"{r[f'{p}_share']:>10.3f}" for p in PHASES)
+        lines.append(f"{n:>6} {r['s_per_iteration']:>8.3f} {shares}")
+    return "\n".join(lines)
 
 
 def bench_cai(
@@ -15,21 +103,13 @@ def bench_cai(
 ) -> dict:
     """Train CAIMAN for a few iterations at `num_envs` and time its parts inside the same iterations.
 
-    The first iteration is a warm-up (the dynamics buffer fills past its warm-up size there).
+    The warm-up runs until the dynamics model trains (its replay buffer past warmup_transitions), so
+    every timed iteration includes dynamics training at any env count.
     """
-    from caiman.learn.trainer import Trainer
-
-    spec = resolve_single(
-        Catalog.from_env(),
-        task,
-        "caiman",
-        0,
-        "paper",
-        {"train.num_envs": num_envs, "train.iterations": iterations + 1},
-    )
     with tempfile.TemporaryDirectory() as tmp:
-        trainer = Trainer(spec, Path(tmp), sink=None, nthread=nthread)
-        rows = [trainer._iteration() for _ in range(iterations + 1)][1:]
+        trainer = _trainer(task, "caiman", num_envs, Path(tmp), nthread, {})
+        _warm_up(trainer, 1)
+        rows = [trainer._iteration() for _ in range(iterations)]
     shares, totals = [], []
     for m in rows:
         total = m["perf/collect_s"] + m["perf/learn_s"] + m["perf/dynamics_s"]

@@ -346,14 +346,17 @@ class Trainer:
     def _iteration(self) -> dict[str, float]:
         steps = self.run.train.steps_per_iteration
         sums: dict[str, float] = defaultdict(float)
-        cai_s = 0.0
+        cai_s = policy_s = 0.0
         finished = 0
+        physics0 = self.env.physics_s
         t0 = time.perf_counter()
         with torch.inference_mode():
             for _ in range(steps):
                 state = self.obs["state"]
                 prev_command = self.obs["policy"][:, POLICY_PREV_ACTION]
+                tp = time.perf_counter()
                 actions = self.alg.act(self.obs)
+                policy_s += time.perf_counter() - tp
                 obs, success_reward, dones, extras = self.env.step(actions)
                 command = torch.clamp(actions, -self.limits, self.limits)
                 if self.prev_actions is None:  # w3 sees the executed (clipped) command
@@ -369,7 +372,9 @@ class Trainer:
                     cai_s += time.perf_counter() - tc
                 ctx = StepContext(extras["success"], rated, prev_rated, extras["next_state"], cai)
                 rewards, terms = self.rewards(ctx)
+                tp = time.perf_counter()
                 self.alg.process_env_step(obs, rewards, dones, extras)
+                policy_s += time.perf_counter() - tp
                 if self.dynamics is not None:
                     keep = ~extras["unstable"]
                     self.dynamics.add(
@@ -398,7 +403,9 @@ class Trainer:
                     finished += len(done_ids)
                     sums["_episode_success"] += extras["success"][done_ids].float().sum().item()
                     sums["_episode_distance"] += extras["final_distance"][done_ids].sum().item()
+            tp = time.perf_counter()
             self.alg.compute_returns(self.obs)
+            policy_s += time.perf_counter() - tp
         collect_s = time.perf_counter() - t0
         t1 = time.perf_counter()
         losses = self.alg.update()
@@ -416,12 +423,14 @@ class Trainer:
             td = time.perf_counter()
             metrics.update(self.dynamics.update())
             metrics["perf/dynamics_s"] = time.perf_counter() - td
-            metrics["perf/cai_s"] = cai_s
         policy = self.alg.get_policy()
         metrics["policy/action_std"] = float(policy.output_std.detach().mean())
         metrics["policy/learning_rate"] = float(self.alg.learning_rate)
         total_s = time.perf_counter() - t0
         metrics["perf/collect_s"] = collect_s
+        metrics["perf/physics_s"] = self.env.physics_s - physics0  # parts of collect_s
+        metrics["perf/policy_s"] = policy_s
+        metrics["perf/cai_s"] = cai_s
         metrics["perf/learn_s"] = learn_s
         metrics["perf/steps_per_s"] = self.env.num_envs * steps / total_s
         return metrics

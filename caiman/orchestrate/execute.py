@@ -136,6 +136,9 @@ def _set_aside(path: Path, why: str, suffix: str = "") -> None:
     print(f"warning: damaged checkpoint {path} ({why}); kept as {aside.name}", file=sys.stderr)
 
 
+LAST_SUCCESS_KEY = "eval/last_success_rate"  # passed to progress callbacks only, never logged
+
+
 def execute(
     spec: RunSpec,
     nthread: int | None = None,
@@ -174,13 +177,24 @@ def execute(
             )
         elif spec.residual_from:
             residual = _pinned_residual(spec, tracker)
+        trainer: Trainer | None = None
+
+        def reported(it: int, metrics: dict[str, float]) -> None:
+            # the evaluation at iteration 0 (or the last one before a resume) comes before the first
+            # callback: pass it on as LAST_SUCCESS_KEY so a progress line never starts with nothing
+            if progress is None:
+                return
+            if trainer is not None and trainer.evals:
+                metrics = {**metrics, LAST_SUCCESS_KEY: trainer.evals[-1][1]}
+            progress(it, metrics)
+
         trainer = Trainer(
             spec,
             workdir,
             sink=tracker,
             nthread=nthread,
             residual_init=residual,
-            progress=progress,
+            progress=reported if progress is not None else None,
             owner=tracker.run_id,
         )
         result = trainer.train()

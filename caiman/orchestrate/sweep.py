@@ -60,7 +60,8 @@ def threads_per_worker(workers: int) -> int:
 
 
 def initial_states(specs: list[RunSpec]) -> list[RunState]:
-    """Create the experiments once (here, in the driver) and mark runs already FINISHED as skipped."""
+    """Create the experiments once (here, in the driver) and mark runs already FINISHED as skipped;
+    a run already in the store shows its stored iteration and last eval success from the start."""
     from caiman.track.run import find_run
     from caiman.track.store import ensure_experiment
 
@@ -68,7 +69,10 @@ def initial_states(specs: list[RunSpec]) -> list[RunState]:
     exp_ids = {name: ensure_experiment(name) for name in sorted({s.experiment for s in specs})}
     for st in states:
         existing = find_run(exp_ids[st.spec.experiment], st.spec.hash)
-        if existing is not None and existing.info.status == "FINISHED":
+        if existing is None:
+            continue
+        st.last_success = existing.data.metrics.get("eval/success_rate")
+        if existing.info.status == "FINISHED":
             st.status = "SKIPPED"
             st.iteration = st.spec.train.iterations
     return states
@@ -84,12 +88,14 @@ def _worker(spec_json: str, nthread: int, conn: Connection, gifs: bool) -> None:
 
     signal.signal(signal.SIGTERM, on_term)
     _exit_with_driver()
-    from caiman.orchestrate.execute import execute
+    from caiman.orchestrate.execute import LAST_SUCCESS_KEY, execute
 
     spec = RunSpec.model_validate_json(spec_json)
 
     def progress(it: int, metrics: dict[str, float]) -> None:
-        conn.send(("progress", spec.hash, it, metrics.get("eval/success_rate")))
+        conn.send(
+            ("progress", spec.hash, it, metrics.get("eval/success_rate", metrics.get(LAST_SUCCESS_KEY)))
+        )
 
     try:
         outcome = execute(spec, nthread=nthread, progress=progress, gifs=gifs)

@@ -16,6 +16,8 @@ from caiman.catalog import Catalog
 from caiman.report.data import FINISHED, MISSING, Collected, collect, from_store
 from caiman.report.export import write_histories
 from caiman.report.figures import cai_contact_figure, save, success_figure
+from caiman.report.manifest import MANIFEST_FILE, Manifest, read_manifest, set_args, write_manifest
+from caiman.report.sources import ReportSource, choose_source
 from caiman.report.stats import BOOTSTRAP_REPS, mean_curves, summarise
 from caiman.report.style import PAPER_EXPERIMENTS, reference_variant, styles, task_title
 from caiman.report.write import missing_frame, readme_markdown, summary_markdown, write_csv
@@ -42,6 +44,7 @@ class ReportResult:
     figure: Figure
     notes: list[str] = field(default_factory=list)
     cai_figure: Figure | None = None
+    source: str = ""  # in words: the MLflow store or the exported histories it was built from
 
     @property
     def complete(self) -> bool:
@@ -60,8 +63,9 @@ def build_report(
     catalog: Catalog | None = None,
     overrides: dict[str, Any] | None = None,
 ) -> ReportResult:
-    """Write success.png/.pdf, summary.csv/.md, aggregate.csv, missing.csv, histories.csv, README.md
-    (plus tasks/<task>.png and cai_contact.png when available) into `out` (default reports/<experiment>).
+    """Write success.png/.pdf, summary.csv/.md, aggregate.csv, missing.csv, histories.csv with its
+    export.json (experiment, profile, overrides), README.md (plus tasks/<task>.png and cai_contact.png
+    when available) into `out` (default reports/<experiment>).
 
     `source`: "mlflow" (the configured store) or the path of an exported histories.csv. `profile`: None
     takes the experiment's default profile, or the profile its runs were made with if the default has none.
@@ -72,7 +76,7 @@ def build_report(
         experiment, profile, source, catalog, overrides
     )  # read first: `source` may be out/histories.csv
     out.mkdir(parents=True, exist_ok=True)
-    notes = data_notes(collected)
+    notes = data_notes(collected) + manifest_notes(source, overrides or {})
     finished = collected.finished
     variants = list(
         dict.fromkeys(zip(collected.expected["variant"], collected.expected["label"], strict=True))
@@ -88,6 +92,9 @@ def build_report(
         write_csv(aggregate, out / "aggregate.csv"),
         write_csv(missing_frame(collected), out / "missing.csv"),
         write_histories(collected.histories, out / "histories.csv"),
+        write_manifest(
+            Manifest(collected.experiment, collected.profile, dict(overrides or {})), out / "histories.csv"
+        ),
     ]
     pictures = render_task_pictures(collected, out, notes) if render_tasks else {}
     files += [out / p for p in pictures.values()]
@@ -114,7 +121,14 @@ def build_report(
         fig,
         notes,
         cai_fig,
+        collected.source,
     )
+
+
+def plan_all(out_root: Path) -> list[ReportSource]:
+    """The source of each paper experiment's report in out_root/<name>: its runs in the store, else
+    its committed histories.csv (with the overrides of its export.json), else none."""
+    return [choose_source(name, Path(out_root) / name) for name in PAPER_EXPERIMENTS]
 
 
 def build_all(
@@ -123,19 +137,27 @@ def build_all(
     render_tasks: bool = True,
     command: str = "caiman report --all",
     catalog: Catalog | None = None,
+    plan: list[ReportSource] | None = None,
 ) -> list[ReportResult]:
-    """A report in out_root/<name> for each of paper-fig4, paper-cart, paper-transfer, smoke in the store."""
-    from caiman.track.store import client, retry_locked
+    """A report in out_root/<name> for each of paper-fig4, paper-cart, paper-transfer, smoke that has
+    runs in the store or a histories.csv in out_root/<name> (`plan`, default plan_all(out_root)).
 
-    c = client()
+    A report rebuilt from its export gets the full `caiman report ... --from-export ... --set ...`
+    line as its command; one built from the store gets `command`."""
     results = []
-    for name in PAPER_EXPERIMENTS:
-        exp = retry_locked(c.get_experiment_by_name)(name)
-        if exp is None or exp.lifecycle_stage == "deleted":
+    for src in plan_all(out_root) if plan is None else plan:
+        if src.source is None:
             continue
         results.append(
             build_report(
-                name, None, Path(out_root) / name, render_tasks=render_tasks, command=command, catalog=catalog
+                src.experiment,
+                src.profile,
+                Path(out_root) / src.experiment,
+                src.source,
+                render_tasks=render_tasks,
+                command=command if src.source == "mlflow" else None,
+                catalog=catalog,
+                overrides=src.overrides,
             )
         )
     return results
@@ -172,6 +194,22 @@ def data_notes(collected: Collected) -> list[str]:
             if not ((done["task"] == task) & (done["label"] == label)).any():
                 notes.append(f"{task_title(task)} / {label}: no finished seeds; not drawn")
     return notes
+
+
+def manifest_notes(source: str | Path, overrides: dict[str, Any]) -> list[str]:
+    """A note when the export's export.json records overrides this build did not apply."""
+    if from_store(source):
+        return []
+    manifest = read_manifest(Path(source))
+    if manifest is None:
+        return []
+    left = {k: v for k, v in manifest.overrides.items() if overrides.get(k, object()) != v}
+    if not left:
+        return []
+    return [
+        f"{MANIFEST_FILE} beside the export records {set_args(left)} (the settings its runs were made "
+        "with), not applied here: runs whose hashes depend on them match no spec"
+    ]
 
 
 def render_task_pictures(collected: Collected, out: Path, notes: list[str]) -> dict[str, str]:

@@ -164,6 +164,14 @@ def export_train_seconds(frame: pd.DataFrame, experiment: str) -> dict[str, floa
 # --------------------------------------------------------------------------- collect
 
 
+def relative(path: Path) -> str:
+    """`path` relative to the working folder when inside it (what a committed README may name)."""
+    try:
+        return path.resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return path.as_posix()
+
+
 def from_store(source: str | Path) -> bool:
     """Whether a report `source` is the configured MLflow store ("mlflow") rather than an export's path."""
     return isinstance(source, str) and source == "mlflow"
@@ -185,14 +193,14 @@ def collect(
     exported: dict[str, pd.DataFrame] | None = None
     seconds: dict[str, float] = {}
     if from_store(source):
-        from caiman.track.store import tracking_uri
+        from caiman.track.store import store_label
 
-        table, where = store_runs(exp.name), f"MLflow store {tracking_uri()}"
+        table, where = store_runs(exp.name), store_label()
     else:
         frame = read_histories(Path(source))
         table, exported = export_runs(frame, exp.name)
         seconds = export_train_seconds(frame, exp.name)
-        where = f"exported histories {source}"
+        where = f"exported histories {relative(Path(source))}"
     profile = profile or choose_profile(exp.default_profile, table["profile"])
     specs = expand(catalog, experiment, profile, overrides or {})
     expected = expected_frame(specs)

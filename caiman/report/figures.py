@@ -94,18 +94,23 @@ def row_major(items: list, ncol: int) -> list:
 
 
 def cai_contact_figure(trace: dict, frames: list[np.ndarray] | None, out: Path) -> Figure:
-    """The paper's Fig. 6: scaled CAI reward (red dashed) over a blue 0/1 contact band, one episode.
+    """The paper's Fig. 6: the CAI reward (red dashed) over a blue contact band, one episode.
 
     `trace` holds arrays over HL steps: "cai" and "contact" (0/1), optionally "hl_dt" (s, for a time
-    axis) and "frame_steps" (the HL step of each frame). `frames` (H x W x 3 images) are shown as a strip
-    above (at most 8, evenly chosen). Writes `out` (a .png path, or a folder: cai_contact.png in it)
-    and the PDF beside it; returns the Figure.
+    axis), "frame_steps" (the HL step of each frame), and "cai_scale" with "cai_scale_name": the
+    stated constant "cai" was divided by (a trace from caiman.report.trace: the run's alpha1, so 1 is
+    the CAI above which the bonus weight grows and an episode without contact stays near 0), then
+    drawn with a dotted line at 1 and the contact band over the full height; "title" names the task,
+    run and seed. Without "cai_scale" (traces recorded before it) "cai" is drawn as given, on 0..1.
+    `frames` (H x W x 3 images) are shown as a strip above (at most 8, evenly chosen). Writes `out`
+    (a .png path, or a folder: cai_contact.png in it) and the PDF beside it; returns the Figure.
     """
     cai = np.asarray(trace["cai"], dtype=float).ravel()
     contact = np.asarray(trace["contact"], dtype=float).ravel()
     if cai.shape != contact.shape:
         raise ValueError(f"cai ({cai.size}) and contact ({contact.size}) differ in length")
     dt = float(np.asarray(trace["hl_dt"])) if "hl_dt" in trace else None
+    scale = float(np.asarray(trace["cai_scale"])) if "cai_scale" in trace else None
     x = np.arange(cai.size) * (dt or 1.0)
     frames = list(frames) if frames is not None else []
     if len(frames) > MAX_FRAMES:
@@ -125,15 +130,32 @@ def cai_contact_figure(trace: dict, frames: list[np.ndarray] | None, out: Path) 
         ax = fig.subplots()
     # step="mid": the band switches halfway between HL steps, where the interpolated CAI line does
     band = ax.fill_between(
-        x, 0, contact, step="mid", color=CONTACT_COLOUR, alpha=0.3, linewidth=0, label="contact"
+        x,
+        0,
+        contact,
+        step="mid",
+        color=CONTACT_COLOUR,
+        alpha=0.3,
+        linewidth=0,
+        label="contact",
+        **({"transform": ax.get_xaxis_transform()} if scale is not None else {}),  # full height
     )
     (line,) = ax.plot(x, cai, color=CAI_COLOUR, linestyle="--", linewidth=1.2, label="CAI reward")
     for step in np.asarray(trace.get("frame_steps", []), dtype=float).ravel():
         ax.axvline(step * (dt or 1.0), color="0.5", linewidth=0.6, linestyle=":")
     ax.set_xlim(x[0] if x.size else 0, x[-1] if x.size > 1 else 1)
-    ax.set_ylim(-0.02, max(1.05, float(np.nanmax(cai)) * 1.05 if cai.size else 1.05))
+    top_y = float(np.nanmax(cai)) * 1.05 if cai.size else 1.05
+    if scale is None:
+        ax.set_ylim(-0.02, max(1.05, top_y))
+        ax.set_ylabel("scaled CAI / contact")
+    else:
+        name = str(np.asarray(trace.get("cai_scale_name", "scale")))
+        ax.axhline(1.0, color=CAI_COLOUR, linewidth=0.6, linestyle=":")
+        ax.set_ylim(0, max(2.0, top_y))
+        ax.set_ylabel(f"CAI / {name} ({name} = {scale:.3g})")
+    if "title" in trace:
+        ax.set_title(str(np.asarray(trace["title"])), fontsize=9, pad=24)  # above the legend
     ax.set_xlabel("time (s)" if dt else "high-level step")
-    ax.set_ylabel("scaled CAI / contact")
     ax.legend(handles=[line, band], loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False, ncol=2)
     out = Path(out)
     save(fig, out if out.suffix == ".png" else out / "cai_contact.png")

@@ -1,8 +1,10 @@
 """Record the CAI-vs-contact trace (paper Fig. 6) from a trained CAIMAN run in the store.
 
 One deterministic episode of the run's final HL policy on its own task: per HL step the CAI of the
-reached state (from the run's final dynamics model, with the run's K, deviation and sigma) scaled to
-a maximum of 1, the binary robot-object contact, and the rendered frames.
+reached state (from the run's final dynamics model, with the run's K, deviation and sigma) divided
+by the run's alpha1 (a stated constant: 1 is where the paper's adaptive CAI weight starts to grow,
+so an episode without contact stays near 0 instead of rising to its own maximum), the binary
+robot-object contact, and the rendered frames; the title names the task, the run and its seed.
 """
 
 from __future__ import annotations
@@ -76,14 +78,18 @@ def record_cai_trace(run_id: str, out: Path, seed: int = 0) -> Path:
             on_step=on_step,
         )
     raw = np.asarray(values)
-    scaled = raw / raw.max() if raw.max() > 0 else raw
+    scale = float(spec.method.alpha1) if spec.method.alpha1 > 0 else 1.0
     out.mkdir(parents=True, exist_ok=True)
     path = out / TRACE_FILE
     picks = np.linspace(1, len(frames) - 1, min(FRAMES, len(frames) - 1)).round().astype(int)
     np.savez_compressed(
         path,
-        cai=scaled,
+        cai=raw / scale,
         cai_raw=raw,
+        cai_scale=scale,
+        cai_scale_name="alpha1" if spec.method.alpha1 > 0 else "1",
+        title=f"{spec.task.name}: run {spec.run_name} [{spec.hash}] ({spec.experiment}), seed {spec.seed}, "
+        f"episode seed {seed}",
         contact=np.asarray(contact),
         frames=np.stack([frames[i] for i in picks]).astype(np.uint8),
         frame_steps=picks - 1,

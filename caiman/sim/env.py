@@ -28,6 +28,7 @@ a finite stand-in and must be filtered out) and log (scalar floats for rsl-rl's 
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 import mujoco
@@ -119,6 +120,7 @@ class PushEnv(VecEnv):
 
         self.target = np.zeros((self.num_envs, 2))
         self.prev_action = np.zeros((self.num_envs, 3))
+        self.physics_s = 0.0  # wall time spent inside the low level's physics (benchmarks read it)
         self.object_mass = np.full(self.num_envs, task.object.mass)
         self.object_friction = np.full(self.num_envs, task.object.friction)
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
@@ -158,7 +160,9 @@ class PushEnv(VecEnv):
         cmd = np.clip(cmd, -self._limits, self._limits)
 
         t0 = self._time.copy()
+        tp = time.perf_counter()
         adv = self.lowlevel.advance(cmd)
+        self.physics_s += time.perf_counter() - tp
         self.last_samples = adv.samples
         unstable = adv.failed | self._unstable(t0)
         if adv.fell is not None:  # a fallen legged robot is reset like an unstable simulation

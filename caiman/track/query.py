@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 
 from caiman.track.run import HASH_TAG, PROGRESS_KEY
-from caiman.track.store import client, retry_locked
+from caiman.track.store import client, retry_locked, store_exists
 
 RUN_COLUMNS = [
     "run_id",
@@ -24,7 +24,10 @@ RUN_COLUMNS = [
 
 
 def experiment_runs(experiment: str) -> pd.DataFrame:
-    """One row per MLflow run of a caiman experiment (empty frame when the experiment does not exist)."""
+    """One row per MLflow run of a caiman experiment (empty frame when the experiment does not exist,
+    or the sqlite store does not: reading never creates it)."""
+    if not store_exists():
+        return pd.DataFrame(columns=RUN_COLUMNS)
     c = client()
     exp = retry_locked(c.get_experiment_by_name)(experiment)
     if exp is None:

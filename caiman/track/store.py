@@ -27,6 +27,45 @@ def tracking_uri() -> str:
     return f"sqlite:///{Path.cwd() / DEFAULT_DB}"
 
 
+def sqlite_file(uri: str | None = None) -> Path | None:
+    """The database file of an embedded sqlite store (None for a server or another backend)."""
+    uri = tracking_uri() if uri is None else uri
+    return Path(uri[len("sqlite:///") :]) if uri.startswith("sqlite:///") else None
+
+
+def store_exists() -> bool:
+    """Whether the configured store can be read without creating it: a server, or a sqlite file that
+    is there. Read-only commands treat a missing sqlite file as an empty store and leave it missing."""
+    db = sqlite_file()
+    return db is None or db.is_file()
+
+
+def store_line() -> str:
+    """`store: URI` for a command's stderr, saying when the sqlite file does not exist (yet)."""
+    uri = tracking_uri()
+    return f"store: {uri}" + ("" if store_exists() else " (no such file: read as empty, not created)")
+
+
+def store_label(uri: str | None = None) -> str:
+    """The store's kind and a location safe to commit: a sqlite file relative to the working folder
+    (outside it: only its folder's name), a server's scheme://host:port (no credentials, no path)."""
+    from urllib.parse import urlsplit
+
+    uri = tracking_uri() if uri is None else uri
+    db = sqlite_file(uri)
+    if db is not None:
+        try:
+            shown = db.resolve().relative_to(Path.cwd().resolve()).as_posix()
+        except ValueError:
+            shown = f".../{db.parent.name}/{db.name}" if db.parent.name else db.name
+        return f"MLflow store (sqlite, {shown})"
+    parts = urlsplit(uri)
+    if parts.scheme in ("http", "https"):
+        host = parts.hostname or ""
+        return f"MLflow store (server, {parts.scheme}://{host}{f':{parts.port}' if parts.port else ''})"
+    return f"MLflow store ({parts.scheme or 'local files'})"
+
+
 def artifact_root() -> str | None:
     """Artifact location for new experiments: `mlartifacts/` beside an embedded store; the server's default otherwise."""
     if os.environ.get("MLFLOW_TRACKING_URI", "").startswith(("http://", "https://")):
@@ -118,21 +157,41 @@ def check_reachable(timeout_s: float = 5.0) -> None:
         raise SpecError("MLFLOW_TRACKING_URI", f"tracking server {uri} is unreachable ({reason})") from None
 
 
-def ensure_experiment(name: str) -> str:
-    """The id of the MLflow experiment `name`, created (with an explicit artifact location) if missing."""
+NOTE_TAG = "mlflow.note.content"  # what the MLflow UI shows as an experiment's description
+
+
+def catalog_description(name: str) -> str:
+    """The `description` of the catalog experiment `name` (built-in or CAIMAN_REGISTRY); "" if none."""
+    from caiman.catalog import Catalog
+
+    try:
+        return Catalog.from_env().experiment(name).description or ""
+    except Exception:  # not a catalog experiment (adhoc, tune-*, lowlevel-*) or a broken user folder
+        return ""
+
+
+def ensure_experiment(name: str, description: str | None = None) -> str:
+    """The id of the MLflow experiment `name`, created (with an explicit artifact location) if missing.
+
+    `description` (default: the catalog experiment's YAML description) becomes its MLflow description
+    when it is created, and is filled in on an existing experiment that has none."""
     c = client()
     get = retry_locked(c.get_experiment_by_name)
     exp = get(name)
     if exp is not None:
         if exp.lifecycle_stage == "deleted":
             retry_locked(c.restore_experiment)(exp.experiment_id)
+        if not exp.tags.get(NOTE_TAG):
+            text = catalog_description(name) if description is None else description
+            if text:
+                retry_locked(c.set_experiment_tag)(exp.experiment_id, NOTE_TAG, text)
         return exp.experiment_id
+    text = catalog_description(name) if description is None else description
+    tags = {"caiman.experiment": name, **({NOTE_TAG: text} if text else {})}
     try:
         root = artifact_root()
         location = f"{root}/{name}" if root else None
-        return retry_locked(c.create_experiment)(
-            name, artifact_location=location, tags={"caiman.experiment": name}
-        )
+        return retry_locked(c.create_experiment)(name, artifact_location=location, tags=tags)
     except Exception:
         exp = get(name)  # another process created it first
         if exp is None:

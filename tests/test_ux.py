@@ -1,0 +1,238 @@
+"""What a new user meets on a fresh clone (issue 23): `caiman report --all` without runs rebuilds the
+committed reports from their exports, read-only commands create no store, and the CLI says which
+store it reads."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from .conftest import REPO
+from .tracking import run_cli
+
+COMMITTED = ("paper-fig4", "paper-cart", "paper-transfer")
+CSVS = ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv", "export.json")
+LEGACY = "--set task.object.ground_friction=axis_aligned"
+
+
+def fresh_clone(folder: Path, monkeypatch) -> Path:
+    """`folder` holding the committed exports (histories.csv, export.json, the CAI trace) as a fresh
+    clone does, with no MLflow store: the default sqlite file mlflow.db in the working folder."""
+    for name in COMMITTED:
+        src, dst = REPO / "reports" / name, folder / "reports" / name
+        dst.mkdir(parents=True)
+        for item in ("histories.csv", "export.json", "cai_contact_trace.npz"):
+            if (src / item).is_file():
+                shutil.copyfile(src / item, dst / item)
+    monkeypatch.chdir(folder)
+    for var in ("MLFLOW_TRACKING_URI", "CAIMAN_REGISTRY", "CAIMAN_WORKDIR"):
+        monkeypatch.delenv(var, raising=False)
+    return folder
+
+
+@pytest.mark.slow
+def test_report_all_on_a_fresh_clone_rebuilds_the_committed_reports(tmp_path, monkeypatch) -> None:
+    fresh_clone(tmp_path, monkeypatch)
+    res = run_cli("report", "--all")
+    assert res.code == 0, res.err
+    store = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    assert f"store: {store} (no such file: read as empty, not created)" in res.err
+    lines = res.out.splitlines()
+    for name in COMMITTED:
+        assert f"{name}: from the export reports/{name}/histories.csv with {LEGACY}" in lines, res.out
+        built = next(line for line in lines if line.startswith(f"{name} [paper]: "))
+        done, expected = built.split(": ")[1].split()[0].split("/")
+        assert done == expected, built
+        for item in CSVS:
+            got = (tmp_path / "reports" / name / item).read_bytes()
+            assert got == (REPO / "reports" / name / item).read_bytes(), f"{name}/{item}"
+        readme = (tmp_path / "reports" / name / "README.md").read_text()
+        assert f"--from-export reports/{name}/histories.csv {LEGACY}" in readme
+        assert f"source: exported histories reports/{name}/histories.csv." in readme
+    assert f"smoke: no runs in {store} and no histories.csv to rebuild from" in lines
+    assert (tmp_path / "reports" / "paper-fig4" / "cai_contact.png").is_file()
+    assert not (tmp_path / "mlflow.db").exists() and not (tmp_path / "mlflow.db.lock").exists()
+
+
+def test_report_all_with_neither_runs_nor_exports_fails_in_one_line(tmp_path, monkeypatch) -> None:
+    fresh_clone(tmp_path, monkeypatch)
+    shutil.rmtree(tmp_path / "reports")
+    res = run_cli("report", "--all")
+    assert res.code == 2
+    assert res.err.splitlines()[-1].startswith("error: report --all: no runs of paper-fig4, paper-cart")
+    assert "no reports/<experiment>/histories.csv to rebuild from" in res.err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_from_export_without_the_recorded_overrides_says_so(tmp_path, monkeypatch) -> None:
+    fresh_clone(tmp_path, monkeypatch)
+    export = tmp_path / "reports" / "paper-transfer" / "histories.csv"
+    res = run_cli("report", "paper-transfer", "--from-export", str(export), "--out", "plain")
+    assert res.code == 0, res.err
+    assert "paper-transfer [paper]: 0/6 runs finished -> plain" in res.out
+    assert f"export.json beside the export records {LEGACY}" in res.out
+    assert "store:" not in res.err  # it read no store
+    assert not (tmp_path / "mlflow.db").exists()
+
+
+def test_status_in_an_empty_folder_creates_nothing(tmp_path, monkeypatch) -> None:
+    fresh_clone(tmp_path, monkeypatch)
+    shutil.rmtree(tmp_path / "reports")
+    res = run_cli("status", "smoke")
+    assert res.code == 0, res.err
+    assert res.err.splitlines()[0] == (
+        f"store: sqlite:///{tmp_path / 'mlflow.db'} (no such file: read as empty, not created)"
+    )
+    assert res.out.splitlines()[-1] == "12 missing"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_store_label_names_no_absolute_path(tmp_path, monkeypatch) -> None:
+    from caiman.track.store import store_label
+
+    monkeypatch.chdir(tmp_path)
+    assert store_label(f"sqlite:///{tmp_path / 'mlflow.db'}") == "MLflow store (sqlite, mlflow.db)"
+    assert store_label("sqlite:////root/caiman-store/mlflow.db") == (
+        "MLflow store (sqlite, .../caiman-store/mlflow.db)"
+    )
+    assert store_label("https://me:secret@mlflow.example.org:8443/some/path") == (
+        "MLflow store (server, https://mlflow.example.org:8443)"
+    )
+
+
+def test_experiments_get_their_yaml_description(tmp_path, monkeypatch) -> None:
+    from caiman.catalog import Catalog
+    from caiman.track.store import NOTE_TAG, client, ensure_experiment
+
+    from .tracking import use_store
+
+    use_store(tmp_path, monkeypatch)
+    c = client()
+    smoke = c.get_experiment(ensure_experiment("smoke"))
+    assert smoke.tags[NOTE_TAG] == Catalog([]).experiment("smoke").description != ""
+    bare = c.create_experiment("paper-cart")  # made before descriptions existed: filled in on next use
+    assert NOTE_TAG not in c.get_experiment(bare).tags
+    assert ensure_experiment("paper-cart") == bare
+    assert c.get_experiment(bare).tags[NOTE_TAG] == Catalog([]).experiment("paper-cart").description
+    assert NOTE_TAG not in c.get_experiment(ensure_experiment("adhoc")).tags  # not a catalog experiment
+    mine = c.get_experiment(ensure_experiment("mine", description="my own words"))
+    assert mine.tags[NOTE_TAG] == "my own words"
+
+
+def test_skipped_runs_show_their_stored_success(tmp_path, monkeypatch) -> None:
+    from caiman.orchestrate.sweep import initial_states
+
+    from .test_report_helpers import eval_steps, specs, use_store, write_run
+
+    client = use_store(monkeypatch, tmp_path)
+    done, unfinished, fresh = specs("smoke")[:3]
+    write_run(client, done, [0.25 * i for i in range(len(eval_steps(done)))])
+    write_run(client, unfinished, [0.0, 0.5], status="FAILED")
+    states = initial_states([done, unfinished, fresh])
+    assert [(s.status, s.last_success) for s in states] == [
+        ("SKIPPED", 0.25 * (len(eval_steps(done)) - 1)),
+        ("PENDING", 0.5),
+        ("PENDING", None),
+    ]
+
+
+def test_transfer_compares_its_arms(tmp_path, monkeypatch, catalog) -> None:
+    from caiman.orchestrate.compare import arms, format_arms
+    from caiman.orchestrate.transfer import transfer_specs
+
+    from .test_report_helpers import eval_steps, use_store, write_run
+
+    client = use_store(monkeypatch, tmp_path)
+    specs = transfer_specs(
+        catalog, "single_wall", "single_wall_random_target", "smoke", [0, 1], "latest", True, {}
+    )
+    curves = {("caiman-pretrained", 0): [0.5, 1.0], ("caiman-pretrained", 1): [0.0, 0.5]}
+    for spec in specs:
+        if (spec.variant, spec.seed) in curves:
+            success = curves[(spec.variant, spec.seed)]
+            write_run(client, spec, success, iterations=[0, spec.train.iterations])
+        elif spec.seed == 0:
+            write_run(client, spec, [0.0] * len(eval_steps(spec)))
+    assert format_arms(arms(specs)) == [
+        "variant            seeds  final success  AUC",
+        "caiman-pretrained  2/2    0.750          0.500",
+        "caiman-scratch     1/2    0.000          0.000",
+    ]
+
+
+def test_version_is_a_flag_and_help_shows_no_bool(cli) -> None:
+    assert cli("--version").out.strip().startswith("caiman ")
+    res = cli("--version", "true")
+    assert res.code == 2 and res.err.strip() == "error: No such command 'true'. Did you mean 'tune'?"
+    res = cli("--registry", ".")
+    assert res.code == 2 and res.err.strip() == "error: Missing command."
+    for args in (["--help"], ["run", "--help"], ["report", "--help"]):
+        text = cli(*args).out
+        assert "<bool>" not in text and "--help" in text
+    assert "<int>" in cli("run", "--help").out  # options with a value keep their type
+
+
+@pytest.mark.slow
+def test_run_progress_starts_with_the_iteration_0_eval(tmp_path, monkeypatch, catalog) -> None:
+    from caiman.orchestrate.execute import LAST_SUCCESS_KEY, execute
+    from caiman.orchestrate.expand import resolve_single
+    from caiman.track.query import metric_history
+    from caiman.track.store import client
+
+    from .tracking import use_store
+
+    use_store(tmp_path, monkeypatch)
+    spec = resolve_single(catalog, "single_object", "heuristics", 0, "smoke", {})
+    seen: list[tuple[int, dict]] = []
+    outcome = execute(spec, nthread=1, progress=lambda it, m: seen.append((it, dict(m))), gifs=False)
+    assert outcome.status == "FINISHED"
+    first_it, first = seen[0]
+    stored = metric_history(outcome.run_id, "eval/success_rate")
+    assert first_it == 1 and "eval/success_rate" not in first
+    assert first[LAST_SUCCESS_KEY] == stored["value"].iloc[0] and stored["step"].iloc[0] == 0
+    assert LAST_SUCCESS_KEY not in client().get_run(outcome.run_id).data.metrics  # never logged
+
+
+@pytest.mark.slow
+def test_play_writes_a_gif_of_the_final_policy(tmp_path, monkeypatch, catalog) -> None:
+    from PIL import Image
+
+    from caiman.orchestrate.expand import resolve_single
+    from caiman.track.store import client
+
+    from .tracking import use_store
+
+    use_store(tmp_path, monkeypatch)
+    trained = run_cli(
+        "run", "--task", "single_object", "--method", "heuristics", "--profile", "smoke", "--no-gifs"
+    )
+    assert trained.code == 0, trained.err
+    assert "success nan" not in trained.out
+    words = dict(w.split("=", 1) for w in trained.out.split() if "=" in w)
+    spec = resolve_single(catalog, "single_object", "heuristics", 0, "smoke", {})
+    assert words["hash"] == spec.hash
+    res = run_cli("play", spec.hash, "--out", "episode.gif")
+    assert res.code == 0, res.err
+    frames = int(res.out.split(": ")[1].split()[0])
+    with Image.open(tmp_path / "episode.gif") as gif:
+        assert gif.n_frames == frames
+        assert gif.info["duration"] == int(round(1000 * spec.task.hl_dt))
+    assert frames == spec.task.episode_steps  # the start, then every HL step but the one that resets
+    assert f"{spec.run_name} (run {words['run_id']}) at iteration {spec.train.iterations}" in res.out
+    # the same run by its MLflow run id and as the source of a registered model version
+    c = client()
+    c.create_registered_model("played")
+    run = c.get_run(words["run_id"])
+    c.create_model_version("played", f"{run.info.artifact_uri}/policy", run_id=run.info.run_id)
+    for ref in (words["run_id"], "models:/played/1"):
+        again = run_cli("play", ref, "--out", "again.gif")
+        assert again.code == 0 and f"{frames} frames" in again.out, again.err
+    bad = run_cli("play", spec.hash, "--out", "x.gif", "--iteration", "1")
+    assert bad.code == 2 and "stores only its final policy (iteration" in bad.err
+    bad = run_cli("play", "0123456789ab", "--out", "x.gif")
+    assert bad.code == 2 and bad.err.splitlines()[-1].startswith(
+        "error: RUN: no run with spec hash 0123456789ab"
+    )
+    assert run_cli("play", spec.hash, "--out", "x.mp4").code == 2
