@@ -11,7 +11,7 @@ from caiman.report.figures import NO_RUNS_TEXT
 
 from .test_report_helpers import eval_steps, specs, use_store, write_run
 
-# caiman-paper.tex \definecolor values, in Fig. 4's legend order
+# the paper's \definecolor values, in Fig. 4's legend order
 PAPER_LEGEND = [
     ("Heuristics", (0.368, 0.507, 0.71)),
     ("CAI-kinematic", (0.923, 0.386, 0.209)),

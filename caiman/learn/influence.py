@@ -2,8 +2,8 @@
 
 r_CAI(s) = (1/K) sum_i KL(N(mu_i, sigma^2 I) || (1/K) sum_k N(mu_k, sigma^2 I)), mu_k = f(s, a_k), with
 a_k ~ U[v_r +- deviation] (the achievable velocities); the KL of a Gaussian to a mixture is the mean of
-Durrieu et al.'s (2012) variational upper bound U and product lower bound L (clamped at 0), see
-DESIGN.md.
+Durrieu et al.'s (2012) variational upper bound U and product lower bound L (clamped at 0). All
+means equal gives 0; for a small spread of the means r_CAI ~ tr(Cov_k mu_k) / (2 sigma^2).
 """
 
 from __future__ import annotations

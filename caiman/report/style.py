@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from matplotlib.colors import to_hex
 
-# \definecolor{...} in caiman-paper.tex
+# the colours the paper defines for its figures (its LaTeX \definecolor values)
 PAPER_RGB: dict[str, tuple[float, float, float]] = {
     "ourblue": (0.368, 0.507, 0.71),
     "ourorange": (0.881, 0.611, 0.142),

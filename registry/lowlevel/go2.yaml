@@ -73,7 +73,7 @@ termination:
   min_base_height: 0.12     # ours: the trunk's underside is 0.23 m below a standing base; 0.12 m is lying
 
 train:
-  num_envs: 1024            # a Go1 joystick policy learnt with 1024 envs x 24 steps x 600 it (DESIGN.md)
+  num_envs: 1024            # a Go1 joystick policy has been reported to learn with 1024 envs x 24 steps x 600 it (mujoco.batch)
   steps_per_iteration: 24   # legged_gym num_steps_per_env, mjlab Go2
   iterations: 1500          # legged_gym max_iterations
   checkpoint_interval: 50   # legged_gym save_interval

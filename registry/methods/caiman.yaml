@@ -3,7 +3,7 @@
 # Table II coefficients: w2b = 40, w3 = -5e-3, alpha1 = 12e-5, alpha2 = 1.5e-6; w1 comes from the task.
 #
 # sigma (not in the paper): alpha1 and alpha2 are absolute CAI values set for Isaac Sim's scales.
-# For a small spread of the predicted means r_CAI ~ tr(Cov_k mu_k) / (2 sigma^2) (DESIGN.md). In
+# For a small spread of the predicted means r_CAI ~ tr(Cov_k mu_k) / (2 sigma^2) (caiman/learn/influence.py). In
 # contact the prior moves the box by dt * (a . d) with a . d uniform over +-0.3 m/s, so
 # tr(Cov) ~ 0.2^2 * 0.6^2 / 12 = 1.2e-3 m^2 and r_CAI ~ 6e-4 / sigma^2 (measured with the prior:
 # 2.3e-4 at sigma 1.6, 2.35e-3 at 0.5, 0.185 at 0.05). The bonus w2 * r grows like r^2 / alpha2 once
@@ -13,7 +13,7 @@
 #              0.00 success up to iteration 400 (eval every 100 over 800 episodes);
 #   sigma 0.5: in-contact CAI ~20 alpha1, w2 ~ 1.6e3, bonus ~3.7 per step against w1 = 15 for being at
 #              the target: the same run reached 0.05 / 0.04 / 0.20 / 0.48 at iterations 100-400;
-#   sigma 0.05: w2 ~ 1e5, a bonus of ~1.8e4 per step that drowns the task reward (DESIGN.md).
+#   sigma 0.05: w2 ~ 1e5, a bonus of ~1.8e4 per step that drowns the task reward.
 # So sigma = 0.5 m keeps alpha1 as "CAI above which influence is rewarded more" (any real push is
 # above it, no push is below it) and alpha2 as the rate, with the task reward still dominant at the
 # goal.
