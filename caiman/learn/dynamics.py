@@ -254,7 +254,7 @@ class DynamicsLearner:
     ) -> None:
         self.device = torch.device(device)
         self.model = DynamicsModel(kind, dt, eps_p, spec.hidden_dims, spec.activation).to(self.device)
-        if self.model.mlp is not None and getattr(spec, "output_init", "zero") == "default":
+        if self.model.mlp is not None and spec.output_init == "default":
             # PyTorch's own initialisation of the last layer, drawn from torch's seeded global generator
             last = self.model.mlp[-1]
             with torch.no_grad():

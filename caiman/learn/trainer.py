@@ -106,14 +106,14 @@ def ppo_runner_config(
             "class_name": "MLPModel",
             "hidden_dims": list(train.policy.actor_hidden_dims),
             "activation": train.policy.activation,
-            "obs_normalization": getattr(train.policy, "obs_normalization", True),
+            "obs_normalization": train.policy.obs_normalization,
             "distribution_cfg": distribution,
         },
         "critic": {
             "class_name": "MLPModel",
             "hidden_dims": list(train.policy.critic_hidden_dims),
             "activation": train.policy.activation,
-            "obs_normalization": getattr(train.policy, "obs_normalization", True),
+            "obs_normalization": train.policy.obs_normalization,
         },
         "algorithm": {
             "class_name": "PPO",
