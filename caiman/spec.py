@@ -16,7 +16,7 @@ import types
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal, Union, get_args, get_origin
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from caiman.errors import SpecError
@@ -179,14 +179,14 @@ class WallSpec(Strict):
 class FixedTarget(Strict):
     """One target position for every episode."""
 
-    kind: Literal["fixed"] = "fixed"
+    kind: Literal["fixed"] = Field(default="fixed", description="selects this target type")
     xy: tuple[float, float] = Field(description="target object position (m)")
 
 
 class AreaTarget(Strict):
     """A target sampled uniformly in an axis-aligned rectangle at every reset."""
 
-    kind: Literal["area"] = "area"
+    kind: Literal["area"] = Field(default="area", description="selects this target type")
     x: Range = Field(description="x range of the target (m)")
     y: Range = Field(description="y range of the target (m)")
 
@@ -241,13 +241,15 @@ class TaskSpec(Strict):
     """A pushing task: the scene, the initial state distribution, timing and success."""
 
     name: str = Field(description="task name (the YAML file's stem)")
-    description: str = ""
+    description: str = Field(default="", description="one line for listings")
     robot: Literal["planar", "go2"] = Field(
         default="planar", description="low level: planar base or Go2 legs"
     )
     object: ObjectSpec
-    walls: list[WallSpec] = Field(default_factory=list)
-    target: FixedTarget | AreaTarget = Field(discriminator="kind")
+    walls: list[WallSpec] = Field(default_factory=list, description="fixed walls (none: an open floor)")
+    target: FixedTarget | AreaTarget = Field(
+        discriminator="kind", description="where the object must go: fixed, or drawn in an area per reset"
+    )
     robot_init: PoseRange = Field(description="initial robot pose range")
     object_init: PoseRange = Field(description="initial object pose range")
     hl_dt: PositiveFloat = Field(default=0.2, description="high-level control step (s)")
@@ -304,8 +306,8 @@ class RNDSettings(Strict):
     )
     predictor_hidden_dims: HiddenDims = Field(default_factory=lambda: [64, 64])
     target_hidden_dims: HiddenDims = Field(default_factory=lambda: [64, 64])
-    state_normalization: bool = True
-    reward_normalization: bool = False
+    state_normalization: bool = Field(default=True, description="running normalisation of the RND input")
+    reward_normalization: bool = Field(default=False, description="running normalisation of the RND bonus")
 
 
 class MethodSpec(Strict):
@@ -313,7 +315,7 @@ class MethodSpec(Strict):
 
     name: str = Field(description="method name (the YAML file's stem)")
     label: str = Field(default="", description="name in figures and legends")
-    description: str = ""
+    description: str = Field(default="", description="one line for listings")
     bonus: Literal["cai", "rnd", "heuristic", "none"] = Field(description="the intrinsic bonus")
     dynamics: Literal["kinematic", "learned", "residual"] | None = Field(
         default=None, description="CAI only: prior alone, MLP alone, or prior + residual MLP"
@@ -345,6 +347,26 @@ class MethodSpec(Strict):
         default=0.5, description="colored action noise exponent: 0 white, 1 pink (-)"
     )
 
+    # Fields only some bonus types read. In the content hash, a method whose bonus does not read one
+    # carries its default instead, so `--set method.sigma=0.3` over an experiment retrains the CAI
+    # methods and finds the heuristics' and RND's runs as they were.
+    bonus_only: ClassVar[dict[str, str]] = {
+        "K": "cai",
+        "action_deviation": "cai",
+        "sigma": "cai",
+        "eps_p": "cai",
+        "w2b": "cai",
+        "alpha1": "cai",
+        "alpha2": "cai",
+        "rnd": "rnd",
+        "w4": "rnd",
+        "w5": "heuristic",
+    }
+
+    def unread_fields(self) -> list[str]:
+        """The fields this method's bonus type never reads (see bonus_only)."""
+        return [name for name, bonus in self.bonus_only.items() if bonus != self.bonus]
+
     @model_validator(mode="after")
     def _bonus_fields(self) -> MethodSpec:
         if self.bonus == "cai" and self.dynamics is None:
@@ -364,18 +386,33 @@ class MethodSpec(Strict):
 class PPOSpec(Strict):
     """rsl-rl PPO hyper-parameters."""
 
-    learning_rate: PositiveFloat = 1e-3
-    num_learning_epochs: PositiveInt = 5
-    num_mini_batches: PositiveInt = 4
-    clip_param: PositiveFloat = 0.2
-    gamma: Annotated[float, Field(gt=0, le=1)] = 0.99
-    lam: Annotated[float, Field(ge=0, le=1)] = 0.95
-    value_loss_coef: PositiveFloat = 1.0
-    entropy_coef: Annotated[float, Field(ge=0)] = 0.01
-    max_grad_norm: PositiveFloat = 1.0
-    desired_kl: PositiveFloat = 0.01
-    schedule: Literal["adaptive", "fixed"] = "adaptive"
-    init_noise_std: PositiveFloat = Field(default=1.0, description="initial action std (-)")
+    learning_rate: PositiveFloat = Field(
+        default=1e-3, description="Adam step size; the start value under the adaptive schedule (-)"
+    )
+    num_learning_epochs: PositiveInt = Field(default=5, description="passes over each rollout (-)")
+    num_mini_batches: PositiveInt = Field(
+        default=4, description="minibatches per pass; each holds num_envs x steps / this samples (-)"
+    )
+    clip_param: PositiveFloat = Field(default=0.2, description="PPO ratio clip epsilon (-)")
+    gamma: Annotated[float, Field(gt=0, le=1)] = Field(default=0.99, description="discount per HL step (-)")
+    lam: Annotated[float, Field(ge=0, le=1)] = Field(default=0.95, description="GAE lambda (-)")
+    value_loss_coef: PositiveFloat = Field(default=1.0, description="value-loss weight (-)")
+    entropy_coef: Annotated[float, Field(ge=0)] = Field(default=0.01, description="entropy bonus weight (-)")
+    max_grad_norm: PositiveFloat = Field(default=1.0, description="gradient-norm clip (-)")
+    desired_kl: PositiveFloat = Field(
+        default=0.01,
+        description="adaptive schedule: the LR is divided by 1.5 when the KL exceeds 2x this, multiplied "
+        "by 1.5 below half of it, within [1e-5, 1e-2] (rsl-rl) (-)",
+    )
+    schedule: Literal["adaptive", "fixed"] = Field(
+        default="adaptive", description="adaptive: the KL rule of desired_kl; fixed: learning_rate throughout"
+    )
+    init_noise_std: PositiveFloat = Field(
+        default=1.0,
+        description="initial action std (-). Diagnosis rung E1 (reports/diagnosis/README.md): 0.5 with "
+        "train.action.bound tanh let CAIMAN learn single_object on every seed; not adopted as the default "
+        "until it is checked for the other methods",
+    )
 
 
 class NetworkSpec(Strict):
@@ -383,7 +420,7 @@ class NetworkSpec(Strict):
 
     actor_hidden_dims: HiddenDims = Field(default_factory=lambda: [128, 128, 128])
     critic_hidden_dims: HiddenDims = Field(default_factory=lambda: [128, 128, 128])
-    activation: Literal["elu", "relu", "tanh"] = "elu"
+    activation: Literal["elu", "relu", "tanh"] = Field(default="elu", description="hidden-layer activation")
     obs_normalization: bool = Field(
         default=True,
         description="running mean/std normalisation of the actor's and critic's inputs (rsl-rl's "
@@ -403,7 +440,9 @@ class ActionSpec(Strict):
     bound: Literal["clip", "tanh"] = Field(
         default="clip",
         description="clip: an unbounded Gaussian mean, each sample clipped to the command limits L in "
-        "the env; tanh: the mean is L*tanh(mu/L) (inside the limits), samples still clipped",
+        "the env; tanh: the mean is L*tanh(mu/L) (inside the limits), samples still clipped. Diagnosis rung "
+        "E1: tanh with ppo.init_noise_std 0.5 was the only arm whose every CAIMAN seed learned single_object "
+        "with commands off their limits; not the default until checked for the other methods",
     )
     rate_penalty_on: Literal["command", "action"] = Field(
         default="command",
@@ -417,11 +456,10 @@ class DynamicsTrainSpec(Strict):
 
     hidden_dims: HiddenDims = Field(default_factory=lambda: [64, 64])
     # [64, 64] and ReLU, not [128, 128] and ELU: CAI evaluates this MLP on N x K = 16k inputs per HL
-    # step (cai_share 0.36 -> see `caiman bench cai`), and a planar object's residual is a smooth, low-
-    # dimensional function. ReLU, not ELU: CAI evaluates this MLP on N x K = 16k inputs per HL step, where ELU's expm1 took a
-    # third of the CAI estimate (profiled at 256 envs).
-    activation: Literal["relu", "elu", "tanh"] = "relu"
-    learning_rate: PositiveFloat = 1e-3
+    # step at 256 envs (see `caiman bench cai`), where ELU's expm1 took a third of the CAI estimate;
+    # a planar object's residual is a smooth, low-dimensional function.
+    activation: Literal["relu", "elu", "tanh"] = Field(default="relu", description="hidden-layer activation")
+    learning_rate: PositiveFloat = Field(default=1e-3, description="Adam step size (-)")
     batch_size: PositiveInt = Field(
         default=1024,
         le=MAX_TRANSITIONS,
@@ -652,8 +690,8 @@ class ProfileSpec(Strict):
 class GroupSpec(Strict):
     """Tasks x methods run with the experiment's seeds."""
 
-    tasks: list[str] = Field(min_length=1)
-    methods: list[str] = Field(min_length=1)
+    tasks: list[str] = Field(min_length=1, description="task names of the catalog")
+    methods: list[str] = Field(min_length=1, description="method names of the catalog")
     variant: str | None = Field(default=None, description="label of the runs (default: the method name)")
     residual_from: str | None = Field(
         default=None, description="initialise the residual from the registered model of this task"
@@ -675,11 +713,13 @@ class GroupSpec(Strict):
 class ExperimentSpec(Strict):
     """A sweep: groups of (task, method) x seeds, per-task iteration counts, profiles."""
 
-    name: str
-    description: str = ""
-    seeds: list[int] = Field(min_length=1)
-    groups: list[GroupSpec] = Field(min_length=1)
-    iterations: dict[str, PositiveInt] = Field(default_factory=dict, description="per task (-)")
+    name: str = Field(description="experiment name (the YAML file's stem)")
+    description: str = Field(default="", description="one line for listings and the MLflow experiment")
+    seeds: list[int] = Field(min_length=1, description="the seeds every group runs, distinct")
+    groups: list[GroupSpec] = Field(min_length=1, description="tasks x methods, with their overrides")
+    iterations: dict[str, PositiveInt] = Field(
+        default_factory=dict, description="PPO iterations per task (-)"
+    )
     set: dict[str, Any] = Field(default_factory=dict, description="dotted overrides for every run")
     profiles: dict[str, ProfileSpec] = Field(
         default_factory=dict, description="per-experiment additions to the registry's profiles"
@@ -755,14 +795,26 @@ class RunSpec(Strict):
 
 
 def hashed_dump(model: BaseModel, exclude: set[str] | None = None) -> dict[str, Any]:
-    """model_dump(mode="json") without the fields that sit at their hash-neutral (legacy) value."""
+    """model_dump(mode="json") without the fields that sit at their hash-neutral (legacy) value, and
+    with a method's unread fields at their defaults (MethodSpec.bonus_only)."""
     data = model.model_dump(mode="json", exclude=exclude)
     _drop_neutral(model, data)
     return data
 
 
+def _default_dump(model: BaseModel, name: str) -> Any:
+    """A field's default value as model_dump(mode="json") writes it."""
+    info = type(model).model_fields[name]
+    value = info.get_default(call_default_factory=True)
+    return TypeAdapter(info.annotation).dump_python(value, mode="json")
+
+
 def _drop_neutral(model: Any, data: Any) -> None:
     if isinstance(model, BaseModel) and isinstance(data, dict):
+        if isinstance(model, MethodSpec):
+            for name in model.unread_fields():
+                if name in data:
+                    data[name] = _default_dump(model, name)
         neutral = getattr(type(model), "hash_neutral", {})
         for name in list(data):
             value = getattr(model, name, None)

@@ -336,6 +336,7 @@ def _objective(job: _Job) -> Callable[[Any], float]:
     import optuna
 
     from caiman.learn.trainer import Trainer
+    from caiman.orchestrate.lowlevel_policy import run_lowlevel_policy
     from caiman.track.store import client, retry_locked
 
     def objective(trial: optuna.Trial) -> float:
@@ -386,7 +387,10 @@ def _objective(job: _Job) -> Callable[[Any], float]:
                         ):  # a trial that got to its end is complete
                             raise optuna.TrialPruned(f"pruned at step {step} (value {value:.4f})")
 
-                    trainer = Trainer(run, Path(tmp), sink=None, nthread=1, progress=progress)
+                    lowlevel = run_lowlevel_policy(run.task, Path(tmp) / "lowlevel")
+                    trainer = Trainer(
+                        run, Path(tmp), sink=None, nthread=1, progress=progress, lowlevel_policy=lowlevel
+                    )
                     holder["trainer"] = trainer
                     trainer.train()
                     done.append(auc(trainer.evals))

@@ -54,6 +54,11 @@ def test_the_same_spec_in_a_second_experiment_trains_afresh(cli, store: Path) ->
         _assert_complete(run.info.run_id)
     folders = sorted(p.name for p in (store / ".caiman" / "runs" / adhoc.data.tags["caiman.hash"]).iterdir())
     assert folders == sorted([adhoc.info.run_id, again.info.run_id])  # one work folder per MLflow run
+    # a report named by the experiment's YAML path reads the store's runs of that experiment
+    path = registry / "experiments" / "again.yaml"
+    rep = cli("report", str(path), "--out", str(store / "rep"))
+    assert rep.code == 0, rep.out + rep.err
+    assert f"{path}: from the runs in" in rep.out and "again [smoke]: 1/1 runs finished" in rep.out
 
 
 def test_a_checkpoint_of_another_run_is_refused(store: Path) -> None:
@@ -63,10 +68,10 @@ def test_a_checkpoint_of_another_run_is_refused(store: Path) -> None:
     from caiman.track.run import RunTracker
 
     spec = resolve_single(Catalog([]), "single_object", "heuristics", 0, "smoke")
-    owner = RunTracker.open(spec, gifs=False)
+    owner = RunTracker.open(spec)
     folder = store / "work"
     Trainer(spec, folder, sink=owner, nthread=1, owner=owner.run_id).train()
-    other = RunTracker.open(spec.model_copy(update={"experiment": "elsewhere"}), gifs=False)
+    other = RunTracker.open(spec.model_copy(update={"experiment": "elsewhere"}))
     with pytest.raises(ValueError, match="belongs to tracked run"):
         Trainer(spec, folder, sink=other, nthread=1, owner=other.run_id).train()
     state = torch.load(folder / "checkpoint.pt", weights_only=False)
@@ -89,7 +94,7 @@ def test_status_and_report_flag_a_hollow_finished_run(cli, store: Path) -> None:
         s.model_copy(update={"experiment": "hollow"})
         for s in [resolve_single(Catalog([registry]), "single_object", "heuristics", 0, "smoke")]
     ]
-    tracker = RunTracker.open(spec, gifs=False)
+    tracker = RunTracker.open(spec)
     tracker.log_metrics([(4, {"reward/total": 0.0}), (5, {}), (6, {"eval/success_rate": 0.0})])
     tracker.client.set_terminated(tracker.run_id, "FINISHED")
     status = cli("--registry", str(registry), "status", "hollow")

@@ -28,6 +28,15 @@ def test_bench_cai_always_includes_dynamics_training() -> None:
     the warm-up runs until it trains, so the CAI share measures the same thing at any size."""
     res = bench_cai(num_envs=64, iterations=1, nthread=1)
     assert res["dynamics_train_s"] > 0 and 0 < res["cai_share"] < 1
+    assert res["dynamics_trained"] is True and "note" not in res
+
+
+def test_bench_cai_says_why_the_dynamics_model_cannot_train(capsys) -> None:
+    """A replay buffer smaller than the warm-up never trains: one iteration, a note, on stderr too."""
+    sets = {"train.dynamics.buffer_size": 100, "train.dynamics.warmup_transitions": 256}
+    res = bench_cai(num_envs=8, iterations=1, nthread=1, sets=sets)
+    assert res["dynamics_trained"] is False and "exceeds the replay buffer (100)" in res["note"]
+    assert res["note"] in capsys.readouterr().err
 
 
 def test_cli_bench_train_json(cli) -> None:

@@ -19,6 +19,16 @@ from caiman.spec import DynamicsTrainSpec
 DT, EPS_P = 0.2, 0.75
 
 
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """The fits here are hundreds of small gradient steps: on the loaded 2-core machine two torch
+    threads made them ~9x slower than one (174 s against 19 s, measured); no test depends on it."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 def make_state(p_r, p_o, v_r=(0.0, 0.0, 0.0), yaw_r=0.0, yaw_o=0.0) -> torch.Tensor:
     s = torch.zeros(12)
     s[0:2], s[2] = torch.tensor(p_r), yaw_r

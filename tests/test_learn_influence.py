@@ -6,8 +6,9 @@ import math
 
 import pytest
 import torch
+import torch.nn.functional as F
 
-from caiman.learn.dynamics import DynamicsModel
+from caiman.learn.dynamics import DynamicsModel, _state_features
 from caiman.learn.influence import (
     CAIEstimator,
     adaptive_weight,
@@ -133,3 +134,123 @@ def test_estimator_works_under_inference_mode_with_a_residual_model():
 def test_adaptive_weight():
     r = torch.tensor([0.0, 12e-5, 13.5e-5])
     assert torch.allclose(adaptive_weight(r, 40.0, 12e-5, 1.5e-6), torch.tensor([40.0, 40.0, 50.0]))
+
+
+# --------------------------------------------------------------------------- fast path = reference
+
+
+def reference_cai(
+    model: DynamicsModel, state: torch.Tensor, actions: torch.Tensor, sigma: float
+) -> torch.Tensor:
+    """The straightforward estimate (the code before issue 20): the whole batch at once, the prior on
+    the state expanded to every action, out-of-place ops, r = mean_i (U_i + L_i) / 2."""
+    n, k = actions.shape[:2]
+    se = state[:, None, :].expand(n, k, 12)
+    delta = se[..., 3:5] - se[..., 0:2]
+    dist = torch.linalg.vector_norm(delta, dim=-1, keepdim=True)
+    d = delta / dist.clamp_min(torch.finfo(delta.dtype).tiny)
+    speed = (actions[..., 0:2] * d).sum(dim=-1, keepdim=True)
+    prior = torch.where((dist <= model.eps_p) & (speed > 0), model.dt * speed * d, torch.zeros_like(d))
+    means = prior
+    if model.mlp is not None:
+        xs = _state_features(state[:, None, :])
+        ns = xs.shape[-1]
+        norm = model.normalizer
+        mean, std = norm._mean.squeeze(0), norm._std.squeeze(0) + norm.eps
+        part = actions if model.kind == "learned" else torch.cat((actions, prior / model.dt), -1)
+        xa = (part - mean[ns:]) / std[ns:]
+        first, *rest = list(model.mlp)
+        h = F.linear((xs - mean[:ns]) / std[:ns], first.weight[:, :ns], first.bias) + F.linear(
+            xa, first.weight[:, ns:]
+        )
+        for layer in rest:
+            h = layer(h)
+        means = model.dt * h if model.kind == "learned" else prior + model.dt * h
+    return reference_closed_form(means, sigma)[0]
+
+
+def reference_closed_form(means: torch.Tensor, sigma: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """r_CAI and the lower bounds L, computed as written, on the whole batch: (N, K, 2) -> (N,), (N, K)."""
+    x = means - means.mean(dim=1, keepdim=True)
+    sq = x.square().sum(-1)
+    dsq = torch.baddbmm(sq[:, :, None] + sq[:, None, :], x, x.transpose(1, 2), alpha=-2.0).clamp_min(0.0)
+    upper = -torch.log1p(torch.expm1(dsq * -(1 / (2 * sigma**2))).mean(dim=-1))
+    nlme = -torch.log1p(torch.expm1(dsq * -(1 / (4 * sigma**2))).mean(dim=-1))
+    lower = (0.5 * 2 * (math.log(2) - 1) + nlme).clamp_min(0)
+    return 0.5 * (upper + lower).mean(dim=-1), lower
+
+
+def mixed_states(n: int, g: torch.Generator) -> torch.Tensor:
+    """Robots in contact, at exactly eps_p = 0.75 (half of them one float32 step beyond), and far from the
+    object, with noisy velocities and headings: (n, 12), n divisible by 6."""
+    m = n // 6
+    near = [pushing_states(m, dist, 0.4, g) for dist in (0.45, 0.6, 0.7)]
+    edge = pushing_states(m, 0.75, 0.4, g)
+    # |p_o - p_r| exactly eps_p, and for half of them one float32 step beyond
+    edge[:, 3:5], edge[:, 0:2] = torch.tensor([2.0, 1.0]), torch.tensor([1.25, 1.0])
+    edge[: m // 2, 0] = torch.nextafter(edge[: m // 2, 0], torch.tensor(-math.inf))
+    edge[:, 6:8] = torch.tensor([0.3, 0.0])
+    far = [pushing_states(m, dist, 0.4, g) for dist in (1.0, 3.0)]
+    s = torch.cat([*near, edge, *far])
+    s[:, 2] += 0.5 * torch.randn(n, generator=g)
+    s[:, 5] = math.pi * (2 * torch.rand(n, generator=g) - 1)
+    s[:, 6:9] += 0.2 * torch.randn(n, 3, generator=g)
+    s[:, 9:12] = 0.1 * torch.randn(n, 3, generator=g)
+    return s
+
+
+def trained_like(kind: str, state: torch.Tensor) -> DynamicsModel:
+    """The paper profile's model ([64, 64], ReLU) with non-zero weights and input statistics."""
+    model = DynamicsModel(kind, 0.2, 0.75, hidden_dims=[64, 64], activation="relu")
+    if model.mlp is not None:
+        g = torch.Generator().manual_seed(9)
+        with torch.no_grad():
+            for p in model.mlp.parameters():
+                p.copy_(0.2 * torch.randn(p.shape, generator=g))
+        model.update_normalization(state, state[:, 6:9])
+    return model
+
+
+@pytest.mark.parametrize("kind", ["residual", "kinematic", "learned"])
+def test_estimator_is_bit_identical_to_the_whole_batch_reference(kind):
+    """Chunks, in-place ops, one thread and (for the pure prior) skipped far rows change no bit: the
+    estimate equals the reference computed at once on all rows with torch's threads as they are."""
+    g = torch.Generator().manual_seed(10)
+    s = mixed_states(402, g)  # not a multiple of the chunk sizes
+    model = trained_like(kind, s)
+    est = CAIEstimator(model, K=64, deviation=DEV, sigma=0.5, seed=3)
+    actions = sample_achievable(s[:, 6:9], 64, DEV, torch.Generator().manual_seed(3))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        ref = reference_cai(model, s, actions, 0.5)
+        r = est(s)
+        assert torch.get_num_threads() == 2  # restored after the single-threaded estimate
+    finally:
+        torch.set_num_threads(threads)
+    assert torch.equal(r, ref)
+    contact = torch.linalg.vector_norm(s[:, 3:5] - s[:, 0:2], dim=-1) <= 0.75
+    assert (r[contact] > 0).all()
+    if kind == "kinematic":  # the skipped rows: exactly 0, with the boundary ulp on the right side
+        assert (r[~contact] == 0).all() and (~contact[201:268]).sum() == 33
+    else:
+        assert (r[~contact] > 0).all()
+
+
+def test_closed_form_is_bit_identical_to_the_reference_in_any_chunk_size():
+    """Chunks and the skipped second pass where L = 0 provably (spreads well below sigma) change no
+    bit; rows whose L > 0 (spreads of the order of sigma) are computed in full."""
+    g = torch.Generator().manual_seed(11)
+    spread = torch.logspace(-4, 0.5, 40)[:, None, None]  # in units of sigma = 0.5
+    means = 0.5 * spread * torch.randn(40, 64, 2, generator=g)
+    means[:4] = 0.0  # identical means
+    ref, lower = reference_closed_form(means, 0.5)
+    assert (lower[:30] == 0).all() and (lower[-5:] > 0).any()  # both kinds of rows
+    assert torch.equal(ref[:4], torch.zeros(4)) and (ref[4:] > 0).all()
+    for rows in (None, 1, 7, 40):
+        assert torch.equal(cai_closed_form(means, 0.5, rows=rows), ref)
+    # with gradients (no scratch buffers there): the same values, and a gradient
+    means.requires_grad_()
+    r = cai_closed_form(means, 0.5)
+    r.sum().backward()
+    assert torch.equal(r.detach(), ref) and means.grad[4:].abs().sum() > 0

@@ -13,12 +13,13 @@ import torch
 import yaml
 
 from caiman.errors import SpecError
-from caiman.lowlevel import env as llenv
-from caiman.lowlevel.env import CRITIC_DIM, OBS_LAYOUT, POLICY_DIM, Go2VelocityEnv
 from caiman.lowlevel.evaluate import evaluate_lowlevel
-from caiman.lowlevel.spec import REWARD_TERMS, LowLevelSpec, load_lowlevel, load_lowlevel_spec, lowlevel_path
 from caiman.lowlevel.train import LowLevelTrainer, default_workdir, train_lowlevel
+from caiman.lowlevel_catalog import load_lowlevel, load_lowlevel_spec, lowlevel_path
+from caiman.lowlevel_spec import REWARD_TERMS, LowLevelSpec
 from caiman.sim import go2
+from caiman.sim import go2_velocity as llenv
+from caiman.sim.go2_velocity import CRITIC_DIM, OBS_LAYOUT, POLICY_DIM, Go2VelocityEnv
 
 from .tracking import use_store
 
@@ -335,9 +336,9 @@ def test_evaluate_reports_rms_per_axis_and_fall_rate(spec: LowLevelSpec) -> None
 
 def test_mlflow_sink_and_model_registry(tmp_path: Path, monkeypatch, spec: LowLevelSpec) -> None:
     use_store(tmp_path, monkeypatch)
-    from caiman.lowlevel.policy import load_lowlevel_policy
-    from caiman.lowlevel.train import MlflowLowLevelSink, resolve_lowlevel
-    from caiman.track.registry import register_version
+    from caiman.lowlevel.train import MlflowLowLevelSink
+    from caiman.orchestrate.lowlevel_policy import load_lowlevel_policy
+    from caiman.track.registry import register_version, resolve_lowlevel
     from caiman.track.store import client
 
     sink = MlflowLowLevelSink.open(spec)
@@ -403,8 +404,8 @@ def test_a_smoke_policy_never_becomes_the_go2_default(
 ) -> None:
     """The lookup of a Go2 HL run (no CAIMAN_LOWLEVEL_POLICY) finds the default-profile policy, though
     the smoke one was registered after it; the smoke one is there by its own name."""
-    from caiman.lowlevel.policy import load_lowlevel_policy, pin_lowlevel_policy
-    from caiman.lowlevel.train import resolve_lowlevel
+    from caiman.orchestrate.lowlevel_policy import load_lowlevel_policy, pin_lowlevel_policy
+    from caiman.track.registry import resolve_lowlevel
 
     use_store(two_profiles, monkeypatch, copy=False)
     monkeypatch.delenv("CAIMAN_LOWLEVEL_POLICY", raising=False)

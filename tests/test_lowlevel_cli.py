@@ -94,13 +94,14 @@ def test_train_registers_the_policy_and_eval_reads_it(cli, tmp_path: Path, monke
     assert [p.name for p in (tmp_path / "reports").iterdir()] == ["lowlevel-go2-smoke"]
     # the folder's policy runs the Go2 without the store
     from caiman.catalog import Catalog
+    from caiman.orchestrate.lowlevel_policy import lowlevel_policy_for
     from caiman.sim import scene
     from caiman.sim.env import make_lowlevel
 
     monkeypatch.setenv("CAIMAN_LOWLEVEL_POLICY", str(rep / "policy.pt"))
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'gone' / 'mlflow.db'}")
     task = Catalog().task("single_object").model_copy(update={"robot": "go2"})
-    ll = make_lowlevel(task, scene.build_model(task))
+    ll = make_lowlevel(task, scene.build_model(task), lowlevel_policy_for(task))
     assert ll.spec.model_dump(mode="json") == spec
 
 

@@ -112,7 +112,7 @@ def test_a_tampered_checkpoint_is_refused_not_executed(cli, tmp_path: Path, monk
     use_store(tmp_path, monkeypatch)
     marker = tmp_path / "pwned"
     run = resolve_single(Catalog([]), "single_object", "heuristics", 0, "smoke", {})
-    tracker = RunTracker.open(run, gifs=False)
+    tracker = RunTracker.open(run)
     tracker.fail("stopped")
     folder = run_workdir(run.hash, tracker.run_id)
     folder.mkdir(parents=True)

@@ -10,8 +10,8 @@ import torch
 
 from caiman.catalog import Catalog
 from caiman.lowlevel.evaluate import evaluate_lowlevel
-from caiman.lowlevel.policy import POLICY_ENV, spec_beside
 from caiman.lowlevel.report import TARGETS
+from caiman.orchestrate.lowlevel_policy import POLICY_ENV, lowlevel_policy_for, spec_beside
 from caiman.sim.evaluate import evaluate
 from caiman.sim.scripted import ScriptedPusher
 
@@ -46,12 +46,15 @@ def test_the_shipped_report_is_the_default_profiles_and_guarded() -> None:
 def test_the_scripted_pusher_pushes_with_the_go2(monkeypatch) -> None:
     monkeypatch.setenv(POLICY_ENV, str(SHIPPED))
     task = Catalog().task("single_object").model_copy(update={"robot": "go2"})
-    pushed = evaluate(task, ScriptedPusher(task), episodes=16, num_envs=16, seed=0, nthread=1)
+    ll = lowlevel_policy_for(task)
+    pushed = evaluate(
+        task, ScriptedPusher(task), episodes=16, num_envs=16, seed=0, nthread=1, lowlevel_policy=ll
+    )
 
     def still(obs):
         return torch.zeros(obs["policy"].shape[0], 3)
 
-    idle = evaluate(task, still, episodes=16, num_envs=16, seed=0, nthread=1)
+    idle = evaluate(task, still, episodes=16, num_envs=16, seed=0, nthread=1, lowlevel_policy=ll)
     assert idle.success_rate == 0.0 and pushed.unstable_episodes == 0
     assert pushed.success_rate >= 0.25, pushed.success_rate
     assert pushed.final_distances.mean() < 0.5 * idle.final_distances.mean()

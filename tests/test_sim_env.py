@@ -8,7 +8,7 @@ import torch
 from rsl_rl.env import VecEnv
 
 from caiman.catalog import Catalog
-from caiman.sim import PushEnv
+from caiman.sim.env import PushEnv
 
 N = 8
 

@@ -15,12 +15,12 @@ import torch
 
 from caiman.catalog import Catalog
 from caiman.errors import SpecError
-from caiman.lowlevel import env as llenv
-from caiman.lowlevel.policy import POLICY_ENV
-from caiman.lowlevel.spec import load_lowlevel
 from caiman.lowlevel.train import train_lowlevel
-from caiman.sim import PushEnv, go2, scene
-from caiman.sim.env import make_lowlevel
+from caiman.lowlevel_catalog import load_lowlevel
+from caiman.orchestrate.lowlevel_policy import POLICY_ENV, load_lowlevel_policy, lowlevel_policy_for
+from caiman.sim import go2, scene
+from caiman.sim import go2_velocity as llenv
+from caiman.sim.env import PushEnv, make_lowlevel
 from caiman.sim.go2_lowlevel import Go2LowLevel
 from caiman.spec import RandomizationSpec
 
@@ -122,7 +122,7 @@ def test_go2_scene_of_every_task(name: str) -> None:
 
 def test_steps_with_random_commands_as_planar(policy: Path) -> None:
     planar = PushEnv(Catalog().task("multi_wall"), N, seed=0, nthread=1)
-    env = PushEnv(go2_task("multi_wall"), N, seed=0, nthread=1)
+    env = PushEnv(go2_task("multi_wall"), N, seed=0, nthread=1, lowlevel_policy=load_lowlevel_policy())
     assert isinstance(env.lowlevel, Go2LowLevel) and env.cfg["lowlevel"] == "go2"
     assert env.cfg["lowlevel_policy"] == str(policy)
     assert env.lowlevel.spec.profile == "smoke"  # read from the spec.json beside the policy
@@ -162,7 +162,13 @@ def test_steps_with_random_commands_as_planar(policy: Path) -> None:
 def test_runs_the_ll_policy_exactly_as_the_ll_env(policy: Path) -> None:
     """Same start, command and policy: the HL scene's Go2 follows the LL env's trajectory (the
     observation is the LL env's, the physics the same; the object is out of the way)."""
-    env = PushEnv(go2_task("single_object", randomization=RandomizationSpec()), N, seed=1, nthread=1)
+    env = PushEnv(
+        go2_task("single_object", randomization=RandomizationSpec()),
+        N,
+        seed=1,
+        nthread=1,
+        lowlevel_policy=load_lowlevel_policy(),
+    )
     env.place(np.arange(N), obj=np.array([20.0, 20.0, 0.0]))
     yaw = env.lowlevel.pose()[:, 2].copy()
     ll = llenv.Go2VelocityEnv(
@@ -197,7 +203,7 @@ def test_zero_actions_hold_the_standing_pose(zeros_policy: Path, monkeypatch) ->
     """The zero action is the holding pose (go2.holding_ctrl): under it the Go2 stands for 2 s. (The
     tiny policy is not trained to stand, so standing is shown with the LL's holding behaviour.)"""
     monkeypatch.setenv(POLICY_ENV, str(zeros_policy))
-    env = PushEnv(go2_task("single_object"), N, seed=2, nthread=1)
+    env = PushEnv(go2_task("single_object"), N, seed=2, nthread=1, lowlevel_policy=load_lowlevel_policy())
     assert env.lowlevel.spec.profile == "default"  # no spec.json beside it: the built-in spec
     start = env.lowlevel.pose().copy()
     heights = []
@@ -217,7 +223,7 @@ def test_zero_actions_hold_the_standing_pose(zeros_policy: Path, monkeypatch) ->
 def test_trunk_contact_with_the_box_is_seen(zeros_policy: Path, monkeypatch) -> None:
     monkeypatch.setenv(POLICY_ENV, str(zeros_policy))
     task = go2_task("single_object")
-    env = PushEnv(task, 2, seed=3, nthread=1)
+    env = PushEnv(task, 2, seed=3, nthread=1, lowlevel_policy=load_lowlevel_policy())
     gap = go2.TRUNK_HALF[0] + task.object.size[0] / 2
     env.place(
         [0, 1], robot=np.array([[1.5 - gap + 0.005, 0.0, 0.0], [0.0, 0.0, np.pi]]), obj=np.array([1.5, 0, 0])
@@ -230,7 +236,7 @@ def test_trunk_contact_with_the_box_is_seen(zeros_policy: Path, monkeypatch) -> 
 
 def test_a_fallen_go2_is_reset(zeros_policy: Path, monkeypatch) -> None:
     monkeypatch.setenv(POLICY_ENV, str(zeros_policy))
-    env = PushEnv(go2_task("single_object"), 3, seed=4, nthread=1)
+    env = PushEnv(go2_task("single_object"), 3, seed=4, nthread=1, lowlevel_policy=load_lowlevel_policy())
     env._qpos[1, 3:7] = [0.0, 1.0, 0.0, 0.0]  # upside down
     env._qpos[1, 2] = 0.5
     _, _, dones, extras = env.step(torch.zeros(3, 3))
@@ -242,7 +248,7 @@ def test_a_fallen_go2_is_reset(zeros_policy: Path, monkeypatch) -> None:
 
 
 def test_state_dict_round_trip_is_exact(policy: Path) -> None:
-    env = PushEnv(go2_task("single_wall"), N, seed=5, nthread=1)
+    env = PushEnv(go2_task("single_wall"), N, seed=5, nthread=1, lowlevel_policy=load_lowlevel_policy())
     g = torch.Generator().manual_seed(1)
     cmds = [(torch.rand(N, 3, generator=g) * 2 - 1) for _ in range(6)]
     for c in cmds[:3]:
@@ -262,7 +268,7 @@ def test_state_dict_round_trip_is_exact(policy: Path) -> None:
     first = run(env)
     env.load_state_dict(copy.deepcopy(state))
     again = run(env)
-    fresh = PushEnv(go2_task("single_wall"), N, seed=99, nthread=1)
+    fresh = PushEnv(go2_task("single_wall"), N, seed=99, nthread=1, lowlevel_policy=load_lowlevel_policy())
     fresh.load_state_dict(copy.deepcopy(state))
     restored = run(fresh)
     for a, b, c in zip(first, again, restored, strict=True):
@@ -276,22 +282,25 @@ def test_no_policy_is_one_spec_error_naming_the_training_command(tmp_path: Path,
     monkeypatch.delenv(POLICY_ENV, raising=False)
     task = go2_task("single_object")
     model = scene.build_model(task)
+    with pytest.raises(SpecError, match="caiman lowlevel train --robot go2") as err:
+        make_lowlevel(task, model)  # the simulator never looks one up itself
+    assert "\n" not in str(err.value) and POLICY_ENV in str(err.value)
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'none' / 'mlflow.db'}")
     with pytest.raises(SpecError, match="caiman lowlevel train --robot go2") as err:
-        make_lowlevel(task, model)
+        make_lowlevel(task, model, lowlevel_policy_for(task))
     assert "\n" not in str(err.value) and POLICY_ENV in str(err.value)
     assert not (tmp_path / "none").exists()
     use_store(tmp_path, monkeypatch)  # an empty, migrated store
     with pytest.raises(SpecError, match="caiman lowlevel train --robot go2") as err:
-        make_lowlevel(task, model)
+        make_lowlevel(task, model, lowlevel_policy_for(task))
     assert "\n" not in str(err.value) and "lowlevel-go2@latest" in str(err.value)
     monkeypatch.setenv(POLICY_ENV, str(tmp_path / "missing.pt"))
     with pytest.raises(SpecError, match="no such file.*caiman lowlevel train --robot go2"):
-        make_lowlevel(task, model)
+        make_lowlevel(task, model, lowlevel_policy_for(task))
     (tmp_path / "junk.pt").write_text("not torchscript")
     monkeypatch.setenv(POLICY_ENV, str(tmp_path / "junk.pt"))
     with pytest.raises(SpecError, match="not a TorchScript low-level policy"):
-        make_lowlevel(task, model)
+        make_lowlevel(task, model, lowlevel_policy_for(task))
 
 
 def test_registered_policy_and_its_spec_are_used(tmp_path: Path, monkeypatch) -> None:
@@ -302,7 +311,7 @@ def test_registered_policy_and_its_spec_are_used(tmp_path: Path, monkeypatch) ->
     spec = load_lowlevel("go2", None, {**TINY, "train.iterations": 1})
     train_lowlevel(spec, tmp_path / "work", sink=MlflowLowLevelSink.open(spec), nthread=1)
     task = go2_task("single_object")
-    ll = make_lowlevel(task, scene.build_model(task))
+    ll = make_lowlevel(task, scene.build_model(task), lowlevel_policy_for(task))
     assert isinstance(ll, Go2LowLevel) and ll.source == "lowlevel-go2 version 1"
     assert ll.spec == spec  # the run's spec.json, not the built-in one
     x = torch.randn(3, llenv.POLICY_DIM)
@@ -315,7 +324,7 @@ def test_a_task_or_scene_that_does_not_fit_the_policy_is_refused(
     monkeypatch.setenv(POLICY_ENV, str(zeros_policy))
     task = go2_task("single_object", ll_dt=0.04, physics_dt=0.01)
     with pytest.raises(SpecError, match="ll_dt.*0.02"):
-        make_lowlevel(task, scene.build_model(task))
+        make_lowlevel(task, scene.build_model(task), lowlevel_policy_for(task))
     policy = tmp_path / "policy.pt"
     shutil.copyfile(zeros_policy, policy)
     spec = json.loads(load_lowlevel("go2").model_dump_json())
@@ -324,7 +333,7 @@ def test_a_task_or_scene_that_does_not_fit_the_policy_is_refused(
     monkeypatch.setenv(POLICY_ENV, str(policy))
     task = go2_task("single_object")
     with pytest.raises(ValueError, match="servos"):
-        make_lowlevel(task, scene.build_model(task))
+        make_lowlevel(task, scene.build_model(task), lowlevel_policy_for(task))
 
 
 # --------------------------------------------------------------------------- HL training on the Go2
@@ -366,7 +375,7 @@ def test_every_task_and_method_trains_on_the_go2(
 
     spec = resolve_single(Catalog(), task, method, 0, "smoke", GO2_RUN)
     sink = ListSink()
-    trainer = Trainer(spec, tmp_path / "run", sink=sink, nthread=1)
+    trainer = Trainer(spec, tmp_path / "run", sink=sink, nthread=1, lowlevel_policy=load_lowlevel_policy())
     assert isinstance(trainer.env.lowlevel, Go2LowLevel)
     result = trainer.train()
     assert result.iterations == 2 and sink.checkpoints == [1, 2]
@@ -386,7 +395,9 @@ def test_a_resumed_run_keeps_the_lowlevel_policy_it_started_with(
     """The HL run pins its LL policy (a copy in its workdir, logged to its MLflow run); a resume under
     another CAIMAN_LOWLEVEL_POLICY (or a newer registered version) still walks with the first one."""
     from caiman.learn.trainer import Trainer
+    from caiman.orchestrate.artifacts import finish_run
     from caiman.orchestrate.expand import resolve_single
+    from caiman.orchestrate.lowlevel_policy import run_lowlevel_policy
     from caiman.track.run import RunTracker
 
     from .test_trainer import Interrupt
@@ -400,20 +411,27 @@ def test_a_resumed_run_keeps_the_lowlevel_policy_it_started_with(
         if it == 1:
             raise Interrupt
 
+    def start(tracker: RunTracker, **kw) -> Trainer:  # what caiman.orchestrate.execute does
+        ll = run_lowlevel_policy(spec.task, work / "lowlevel")
+        tracker.log_lowlevel(work / "lowlevel")
+        return Trainer(spec, work, sink=tracker, nthread=1, lowlevel_policy=ll, **kw)
+
     with pytest.raises(Interrupt):
-        Trainer(spec, work, sink=RunTracker.open(spec), nthread=1, progress=stop_after_one).train()
+        start(RunTracker.open(spec), progress=stop_after_one).train()
     pinned = work / "lowlevel" / "policy.pt"
     assert pinned.is_file() and (work / "lowlevel" / "spec.json").is_file()
 
     monkeypatch.setenv(POLICY_ENV, str(zeros_policy))  # what a fresh run would now pick up
     tracker = RunTracker.open(spec)
-    trainer = Trainer(spec, work, sink=tracker, nthread=1)
-    assert trainer.lowlevel_policy == pinned and str(tiny_policy) in trainer.env.lowlevel.source
+    trainer = start(tracker)
+    assert f"(pinned at {pinned})" in trainer.lowlevel_policy.source
+    assert str(tiny_policy) in trainer.env.lowlevel.source
+    assert trainer.env.lowlevel.policy is trainer.lowlevel_policy.module  # one loaded policy serves all
     x = torch.randn(5, llenv.POLICY_DIM)
     assert torch.equal(trainer.env.lowlevel.policy(x), torch.jit.load(str(tiny_policy))(x))
     assert not torch.equal(trainer.env.lowlevel.policy(x), torch.zeros(5, 12))
     trainer.train()
-    tracker.finish(trainer)
+    finish_run(tracker, trainer)
 
     run = tracker.client.get_run(tracker.run_id)
     assert run.data.tags["caiman.lowlevel_policy"] == str(tiny_policy)

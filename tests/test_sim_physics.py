@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from caiman.catalog import Catalog
-from caiman.sim import PushEnv, scene
+from caiman.sim import scene
+from caiman.sim.env import PushEnv
 from caiman.spec import TaskSpec
 
 FAR = np.array([-4.0, 4.0, 0.0])  # an object pose out of the robot's way

@@ -32,7 +32,8 @@ def test_evaluate_counts_episodes_and_is_deterministic() -> None:
 
 
 def test_scripted_pusher_detours_the_wall() -> None:
-    """Pushing straight at the target jams the box on the wall; the detour subgoals get it round."""
+    """Pushing straight at the target jams the box on the wall; the path round the wall's end gets
+    it there, on single_wall and on multi_wall's two walls (the layout rule of the task YAMLs)."""
     task = Catalog().task("single_wall")
     detour = evaluate(task, ScriptedPusher(task), episodes=32, num_envs=32, seed=0, nthread=1)
     straight = ScriptedPusher(task.model_copy(update={"walls": []}))  # blind to the wall
@@ -40,7 +41,11 @@ def test_scripted_pusher_detours_the_wall() -> None:
     assert detour.success_rate >= 0.5
     assert jammed.success_rate == 0.0 and np.all(jammed.final_distances > 1.0)
     first = ScriptedPusher(task).subgoal(np.array([[1.5, 0.2]]), np.array([[4.5, 0.0]]))[0]
-    assert first[1] > 0.5 * task.walls[0].length  # sideways first, past the wall's nearer end
+    wall = task.walls[0]
+    assert abs(first[1]) > 0.5 * wall.length and first[0] < wall.x  # sideways first, past an end
+    multi = Catalog().task("multi_wall")
+    both = evaluate(multi, ScriptedPusher(multi), episodes=16, num_envs=16, seed=0, nthread=1)
+    assert both.success_rate >= 0.9
 
 
 def test_render_task_and_rollout(tmp_path) -> None:
@@ -58,19 +63,26 @@ def test_render_task_and_rollout(tmp_path) -> None:
 
 def test_bench_rates_are_consistent_and_show_the_batching_gain() -> None:
     """The ratios are the quotients of the rates; raw physics bounds the env (which does more work
-    per step); the env gains on both raw physics and a per-env loop as the batch grows."""
-    res = bench_env([1, 64], seconds=0.1, repeats=3)
+    per step); the env gains on both raw physics and a per-env loop as the batch grows, also with
+    the env on one thread like the loop (the batching alone)."""
+    res = bench_env([1, 64], seconds=0.1, repeats=3, nthread=2)
     assert set(res) == {"1", "64"} and all(set(r) == set(KEYS) for r in res.values())
     for r in res.values():
         assert r["env_over_raw"] == pytest.approx(r["env_hl_steps_per_s"] / r["raw_hl_steps_per_s"])
         assert r["env_over_naive"] == pytest.approx(r["env_hl_steps_per_s"] / r["naive_hl_steps_per_s"])
+        same = r["env_1thread_hl_steps_per_s"] / r["naive_hl_steps_per_s"]
+        assert r["env_over_naive_same_threads"] == pytest.approx(same) and r["nthread"] == 2
         assert r["env_over_raw"] < 1.3  # the env adds observations, rewards, resets on top of raw
     # the env's per-call overhead is amortised over the batch (measured: 0.27 -> 0.90 of raw, 0.36 ->
     # 1.07 of naive, from 1 to 64 envs on 2 cores)
     assert res["64"]["env_over_raw"] > 1.5 * res["1"]["env_over_raw"]
     assert res["64"]["env_over_naive"] > 1.5 * res["1"]["env_over_naive"]
+    assert res["64"]["env_over_naive_same_threads"] > 1.5 * res["1"]["env_over_naive_same_threads"]
     table = format_bench(res).splitlines()
-    assert table[0].split()[:2] == ["envs", "env"] and [line.split()[0] for line in table[1:]] == ["1", "64"]
+    assert table[0].split()[:2] == ["envs", "env"] and [line.split()[0] for line in table[1:3]] == ["1", "64"]
+    assert "env1/naive is batching alone" in table[-1]
+    one = bench_env([4], seconds=0.05, repeats=1, nthread=1)["4"]  # one thread: env and env1 are one run
+    assert one["env_1thread_hl_steps_per_s"] == one["env_hl_steps_per_s"] and one["nthread"] == 1
 
 
 @pytest.mark.parametrize("name", ["single_wall", "multi_wall", "single_wall_random_target"])

@@ -152,6 +152,9 @@ def _perturbed(value):
             "tanh",
             "fixed",
             "latest2",
+            "axis_aligned",
+            "action",
+            "default",
         ]
         return [value + "x", *[a for a in alternatives if a != value]]
     if isinstance(value, list):
@@ -164,9 +167,10 @@ def _perturbed(value):
 def test_hash_changes_with_every_field(catalog: Catalog) -> None:
     base = expand(catalog, "paper-transfer")[-1]
     data = base.model_dump(mode="json")
+    unread = set(base.method.unread_fields())  # hashed at their defaults (MethodSpec.bonus_only)
     tried, changed = 0, 0
     for path, value in _leaves(data):
-        if path == ("experiment",):
+        if path == ("experiment",) or (path[0] == "method" and path[1] in unread):
             continue
         for candidate in _perturbed(value):
             mutated = json.loads(json.dumps(data))
@@ -182,7 +186,7 @@ def test_hash_changes_with_every_field(catalog: Catalog) -> None:
             assert other.hash != base.hash, f"hash ignores {'.'.join(path)}"
             changed += 1
             break
-    n_leaves = sum(1 for _ in _leaves(data)) - 1
+    n_leaves = sum(1 for p, _ in _leaves(data) if not (p[0] == "method" and p[1] in unread)) - 1
     print(f"{tried} of {n_leaves} fields perturbed")
     assert tried == changed and tried >= 0.9 * n_leaves, f"only {tried} of {n_leaves} fields exercised"
     same = RunSpec.model_validate({**data, "experiment": "renamed"})
@@ -257,7 +261,7 @@ def test_repo_layout() -> None:
 def test_numbers_are_finite_and_not_booleans(catalog: Catalog) -> None:
     """Every int and float field, bare, optional or inside a tuple, list or dict, refuses bools and
     NaN/inf; bool fields keep their bools and YAML's dotless floats (strings such as '1e-3') still read."""
-    from caiman.lowlevel.spec import load_lowlevel
+    from caiman.lowlevel_catalog import load_lowlevel
     from caiman.spec import ProfileSpec, TrainSpec
 
     method = catalog.method("caiman").model_dump()
@@ -285,7 +289,7 @@ def test_numbers_are_finite_and_not_booleans(catalog: Catalog) -> None:
 
 def test_shipped_runs_fit_a_small_machine(catalog: Catalog, monkeypatch) -> None:
     """The memory estimate refuses absurd runs, not real ones: every shipped run fits in 1 GiB."""
-    from caiman.lowlevel.spec import load_lowlevel
+    from caiman.lowlevel_catalog import load_lowlevel
     from caiman.spec import memory_estimate, memory_problem
 
     monkeypatch.setenv("CAIMAN_MAX_MEMORY_GB", "1")
@@ -305,3 +309,17 @@ def test_shipped_runs_fit_a_small_machine(catalog: Catalog, monkeypatch) -> None
         "b 3.0 GiB (y=2), a 1.0 GiB (x=1)"
     )
     assert memory_problem(many[2:]) is None
+
+
+def test_fields_a_bonus_never_reads_are_not_part_of_its_hash(catalog: Catalog) -> None:
+    """`--set method.sigma=...` over an experiment retrains the CAI methods only (issue 23)."""
+    base = {(s.task.name, s.method.name, s.seed): s for s in expand(catalog, "paper-fig4", "smoke")}
+    for key, value in (("method.sigma", 0.3), ("method.w5", 0.02), ("method.rnd.num_outputs", 8)):
+        tweaked = expand(catalog, "paper-fig4", "smoke", parse_set_args([f"{key}={value}"]))
+        for spec in tweaked:
+            old = base[(spec.task.name, spec.method.name, spec.seed)]
+            reads = key.split(".")[1] not in spec.method.unread_fields()
+            assert (spec.hash != old.hash) == reads, (key, spec.method.name)
+            assert spec.method.model_dump() != old.method.model_dump()  # the spec itself keeps the value
+    bonuses = {s.method.bonus for s in base.values()}
+    assert bonuses == {"cai", "rnd", "heuristic"}

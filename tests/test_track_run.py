@@ -31,10 +31,10 @@ def _rows(first: int, last: int) -> list[tuple[int, dict[str, float]]]:
 
 
 def test_open_finds_the_run_of_a_hash(store, spec) -> None:
-    a = RunTracker.open(spec, gifs=False)
+    a = RunTracker.open(spec)
     a.fail("boom")
     assert a.client.get_run(a.run_id).info.status == "FAILED"
-    b = RunTracker.open(spec, gifs=False)
+    b = RunTracker.open(spec)
     run = b.client.get_run(b.run_id)
     assert b.run_id == a.run_id and run.info.status == "RUNNING"
     assert run.data.params == flatten(spec.model_dump(mode="json"))
@@ -43,7 +43,7 @@ def test_open_finds_the_run_of_a_hash(store, spec) -> None:
 
 def test_a_crash_between_metric_batches_repeats_no_step(store, spec, monkeypatch) -> None:
     """60 rows of 30 metrics need two log_batch calls; the process dies after the first."""
-    tracker = RunTracker.open(spec, gifs=False)
+    tracker = RunTracker.open(spec)
     real = tracker.client.log_batch
     calls = []
 
@@ -69,7 +69,7 @@ def test_a_crash_between_metric_batches_repeats_no_step(store, spec, monkeypatch
 
 
 def test_a_row_wider_than_a_batch_ends_with_its_marker(store, spec, monkeypatch) -> None:
-    tracker = RunTracker.open(spec, gifs=False)
+    tracker = RunTracker.open(spec)
     real = tracker.client.log_batch
     batches = []
 
@@ -86,7 +86,7 @@ def test_a_row_wider_than_a_batch_ends_with_its_marker(store, spec, monkeypatch)
 def test_registering_twice_keeps_one_version(store, spec) -> None:
     from caiman.track.registry import register_residual
 
-    tracker = RunTracker.open(spec, gifs=False)
+    tracker = RunTracker.open(spec)
     v1 = register_residual(tracker.client, tracker.run_id, spec)
     v2 = register_residual(tracker.client, tracker.run_id, spec)
     assert v1 == v2 == "1"
@@ -97,7 +97,7 @@ def test_registering_twice_keeps_one_version(store, spec) -> None:
 def test_a_resume_elsewhere_takes_the_uploaded_checkpoint(store, spec, tmp_path: Path) -> None:
     from caiman.orchestrate.execute import _fetch_checkpoint
 
-    tracker = RunTracker.open(spec, gifs=False)
+    tracker = RunTracker.open(spec)
     local = tmp_path / "here" / "checkpoint.pt"
     local.parent.mkdir()
     local.write_bytes(b"state at iteration 3")
@@ -107,6 +107,6 @@ def test_a_resume_elsewhere_takes_the_uploaded_checkpoint(store, spec, tmp_path:
     elsewhere.mkdir()
     _fetch_checkpoint(tracker, elsewhere)
     assert (elsewhere / "checkpoint.pt").read_bytes() == b"state at iteration 3"
-    empty = RunTracker.open(resolve_single(Catalog([]), "single_wall", "caiman", 0, "smoke"), gifs=False)
+    empty = RunTracker.open(resolve_single(Catalog([]), "single_wall", "caiman", 0, "smoke"))
     _fetch_checkpoint(empty, tmp_path / "none")  # nothing uploaded: start from scratch
     assert not (tmp_path / "none" / "checkpoint.pt").exists()

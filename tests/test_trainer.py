@@ -31,9 +31,6 @@ class ListSink:
         assert path.exists()
         self.checkpoints.append(iteration)
 
-    def log_eval(self, iteration, result, trainer) -> None:
-        pass
-
 
 class Interrupt(Exception):
     pass
@@ -73,6 +70,30 @@ def test_resume_continues_bit_identically(tmp_path: Path, catalog: Catalog, meth
     b = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)
     for key, value in a["alg"]["actor_state_dict"].items():
         assert torch.equal(value, b["alg"]["actor_state_dict"][key]), key
+
+
+def test_on_eval_sees_every_evaluation_with_the_deterministic_policy(
+    tmp_path: Path, catalog: Catalog
+) -> None:
+    """The hook orchestration renders the evaluation GIFs with (caiman.orchestrate.artifacts); it changes
+    nothing the run logs."""
+    spec = resolve_single(catalog, "single_object", "heuristics", 0, "smoke", {"train.iterations": 2})
+    seen = []
+
+    def on_eval(iteration, result, policy) -> None:
+        obs = trainer.env.get_observations()
+        seen.append((iteration, result.success_rate, torch.equal(policy(obs), policy(obs))))
+
+    plain, hooked = ListSink(), ListSink()
+    Trainer(spec, tmp_path / "a", sink=plain, nthread=1).train()
+    trainer = Trainer(spec, tmp_path / "b", sink=hooked, nthread=1, on_eval=on_eval)
+    trainer.train()
+    rows = dict(hooked.rows)
+    assert [(it, rate) for it, rate, _ in seen] == [
+        (it, rows[it]["eval/success_rate"]) for it, _ in trainer.evals
+    ]
+    assert [it for it, _, _ in seen] == [0, 2] and all(same for _, _, same in seen)
+    assert _strip(hooked.rows) == _strip(plain.rows)
 
 
 def test_checkpoint_belongs_to_its_spec(tmp_path: Path, catalog: Catalog) -> None:

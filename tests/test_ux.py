@@ -7,6 +7,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from .conftest import REPO
@@ -139,8 +140,8 @@ def test_skipped_runs_show_their_stored_success(tmp_path, monkeypatch) -> None:
 
 
 def test_transfer_compares_its_arms(tmp_path, monkeypatch, catalog) -> None:
-    from caiman.orchestrate.compare import arms, format_arms
     from caiman.orchestrate.transfer import transfer_specs
+    from caiman.report.compare import arms, format_arms
 
     from .test_report_helpers import eval_steps, use_store, write_run
 
@@ -236,3 +237,36 @@ def test_play_writes_a_gif_of_the_final_policy(tmp_path, monkeypatch, catalog) -
         "error: RUN: no run with spec hash 0123456789ab"
     )
     assert run_cli("play", spec.hash, "--out", "x.mp4").code == 2
+    # a PNG strip of chosen frames, with the camera that follows the robot and the object
+    last = spec.task.episode_steps - 1
+    strip = run_cli("play", spec.hash, "--out", "strip.png", "--frames", f"0,10,{last}", "--camera", "follow")
+    assert strip.code == 0 and ": 3 frames" in strip.out, strip.err
+    scene = run_cli("play", spec.hash, "--out", "scene.png", "--frames", "0")
+    assert scene.code == 0 and ": 1 frames" in scene.out, scene.err
+    with Image.open(tmp_path / "strip.png") as png, Image.open(tmp_path / "scene.png") as one:
+        assert png.size == (3 * one.size[0], one.size[1])
+        first = np.asarray(png.convert("RGB"))[:, : one.size[0]]
+        assert not np.array_equal(first, np.asarray(one.convert("RGB")))  # follow != scene camera
+    for bad_args in (["--frames", "1"], ["--camera", "drone"], ["--frames", str(last + 1)]):
+        out = "x.gif" if bad_args[0] == "--frames" and bad_args[1] == "1" else "x.png"
+        res = run_cli("play", spec.hash, "--out", out, *bad_args)
+        assert res.code == 2 and res.err.splitlines()[-1].startswith("error: --"), (bad_args, res.err)
+    # `caiman plot` of the same run, by hash and by run id (two lines), named metrics
+    from caiman.track.query import metric_history
+
+    evals, rewards = (len(metric_history(words["run_id"], k)) for k in ("eval/success_rate", "reward/total"))
+    assert evals == 3 and rewards == spec.train.iterations  # one row per trained iteration
+    drawn = run_cli(
+        "plot", spec.hash, words["run_id"], "--out", "curves.png",
+        "--metric", "eval/success_rate", "--metric", "reward/total", "--smooth", "3",
+    )  # fmt: skip
+    assert drawn.code == 0, drawn.err
+    assert drawn.out.count(f"eval/success_rate {evals} points, reward/total {rewards} points") == 2
+    default = run_cli("plot", spec.hash, "--out", "default.png")  # heuristics log no cai/mean
+    assert default.code == 0 and "eval/success_rate" in default.out and "cai/mean" not in default.out
+    with Image.open(tmp_path / "curves.png") as two, Image.open(tmp_path / "default.png") as one:
+        assert two.format == one.format == "PNG"
+        assert two.size[0] == one.size[0] and two.size[1] > 1.5 * one.size[1]  # a panel per metric
+    bad = run_cli("plot", spec.hash, "--out", "x.png", "--metric", "no/such")
+    assert bad.code == 2 and "no run has metric 'no/such'" in bad.err.splitlines()[-1]
+    assert run_cli("plot", spec.hash, "--out", "x.svg").code == 2

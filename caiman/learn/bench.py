@@ -15,6 +15,7 @@ Phases of `bench train`, summing to the iteration (their shares sum to 1):
 from __future__ import annotations
 
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -33,15 +34,44 @@ def _trainer(task: str, method: str, num_envs: int, folder: Path, nthread: int |
     return Trainer(spec, folder, sink=None, nthread=nthread)
 
 
-def _warm_up(trainer, minimum: int) -> None:
-    """At least `minimum` iterations, and until the dynamics model trains (its buffer past warm-up)."""
+def _warm_up(trainer, minimum: int) -> str | None:
+    """At least `minimum` iterations, and until the dynamics model trains (its buffer past warm-up).
+
+    Returns why the buffer cannot get there (then only `minimum` iterations run), else None.
+    """
+    dyn = trainer.dynamics
+    need = dyn.spec.warmup_transitions if dyn is not None else 0
+    if dyn is not None and need > dyn.buffer.capacity:
+        why = f"train.dynamics.warmup_transitions ({need}) exceeds the replay buffer ({dyn.buffer.capacity})"
+        need = 0
+    else:
+        why = None
+    # unstable steps are not stored: allow twice the iterations the warm-up needs without them
+    limit = minimum + 2 * -(-need // (trainer.env.num_envs * trainer.run.train.steps_per_iteration)) + 2
     done = 0
-    while done < minimum or (
-        trainer.dynamics is not None
-        and len(trainer.dynamics.buffer) < trainer.dynamics.spec.warmup_transitions
-    ):
+    while done < minimum or (need and len(dyn.buffer) < need):
+        if done >= limit:
+            return (
+                f"the replay buffer holds {len(dyn.buffer)} of the {need} transitions it waits for "
+                f"after {done} iterations (unstable steps are not stored)"
+            )
         trainer._iteration()
         done += 1
+    return why
+
+
+def _no_training_reason(trainer, rows: list[dict[str, float]], why: str | None) -> str | None:
+    """Why the timed iterations did no dynamics gradient steps (unlike real training), or None."""
+    dyn = trainer.dynamics
+    if dyn is None:
+        return "the method learns no dynamics model"
+    if not dyn.model.trainable:
+        return f"the {dyn.model.kind} dynamics model has no parameters to train"
+    if dyn.spec.updates_per_iteration == 0:
+        return "train.dynamics.updates_per_iteration is 0"
+    if why is not None or not all("dynamics/loss" in m for m in rows):
+        return why or "the dynamics model did not train in every timed iteration"
+    return None
 
 
 def phase_seconds(m: dict[str, float]) -> dict[str, float]:
@@ -99,27 +129,39 @@ def format_bench_train(results: dict[str, dict[str, float]]) -> str:
 
 
 def bench_cai(
-    num_envs: int = 256, iterations: int = 6, task: str = "single_object", nthread: int | None = None
+    num_envs: int = 256,
+    iterations: int = 6,
+    task: str = "single_object",
+    nthread: int | None = None,
+    sets: dict[str, Any] | None = None,
 ) -> dict:
     """Train CAIMAN for a few iterations at `num_envs` and time its parts inside the same iterations.
 
     The warm-up runs until the dynamics model trains (its replay buffer past warmup_transitions), so
-    every timed iteration includes dynamics training at any env count.
+    every timed iteration includes dynamics training at any env count, as in real training. Where it
+    cannot (the profile's dynamics settings), `dynamics_trained` is False, `note` says why, and the
+    note is printed to stderr, since the share then leaves out the dynamics model's training.
     """
     with tempfile.TemporaryDirectory() as tmp:
-        trainer = _trainer(task, "caiman", num_envs, Path(tmp), nthread, {})
-        _warm_up(trainer, 1)
+        trainer = _trainer(task, "caiman", num_envs, Path(tmp), nthread, sets or {})
+        why = _warm_up(trainer, 1)
         rows = [trainer._iteration() for _ in range(iterations)]
+        note = _no_training_reason(trainer, rows, why)
     shares, totals = [], []
     for m in rows:
         total = m["perf/collect_s"] + m["perf/learn_s"] + m["perf/dynamics_s"]
         shares.append((m["perf/cai_s"] + m["perf/dynamics_s"]) / total)
         totals.append(total)
-    return {
+    result = {
         "num_envs": num_envs,
         "iterations": iterations,
         "cai_share": statistics.median(shares),
         "cai_estimate_s": statistics.median(m["perf/cai_s"] for m in rows),
         "dynamics_train_s": statistics.median(m["perf/dynamics_s"] for m in rows),
         "iteration_s": statistics.median(totals),
+        "dynamics_trained": note is None,
     }
+    if note is not None:
+        result["note"] = note
+        print(f"bench cai: no dynamics training in the timed iterations: {note}", file=sys.stderr)
+    return result

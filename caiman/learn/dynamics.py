@@ -40,15 +40,20 @@ def kinematic_prior(state: Tensor, action: Tensor, dt: float, eps_p: float) -> T
     return state[..., 3:5] + kinematic_displacement(state, action, dt, eps_p)
 
 
+def object_distance(state: Tensor) -> Tensor:
+    """|p_o - p_r|, shape (...): the prior pushes only where it is <= eps_p."""
+    return torch.linalg.vector_norm(state[..., 3:5] - state[..., 0:2], dim=-1)
+
+
 def kinematic_displacement(state: Tensor, action: Tensor, dt: float, eps_p: float) -> Tensor:
     """f_kin(s, a) - p_o, shape (..., 2)."""
     delta = state[..., 3:5] - state[..., 0:2]
-    dist = torch.linalg.vector_norm(delta, dim=-1, keepdim=True)
+    dist = object_distance(state)[..., None]
     # p_o == p_r gives d = 0, hence a . d = 0 and no motion, instead of NaN.
     d = delta / dist.clamp_min(torch.finfo(delta.dtype).tiny)
     speed = (action[..., 0:2] * d).sum(dim=-1, keepdim=True)
     pushing = (dist <= eps_p) & (speed > 0)
-    return torch.where(pushing, dt * speed * d, torch.zeros_like(speed * d))
+    return torch.where(pushing, dt * speed * d, 0.0)
 
 
 def _state_features(state: Tensor) -> Tensor:
@@ -131,13 +136,13 @@ class DynamicsModel(nn.Module):
         action = action.expand(*shape, ACTION_DIM)
         prior = None
         if self.kind != "learned":
-            prior = kinematic_displacement(state.expand(*shape, STATE_DIM), action, self.dt, self.eps_p)
+            # state broadcasts: its direction and distance are computed once per state, not per action
+            prior = kinematic_displacement(state, action, self.dt, self.eps_p)
         if self.mlp is None:
             return prior
-        out = self.dt * self._mlp_factored(
-            state, action if prior is None else torch.cat((action, prior / self.dt), -1)
-        )
-        return out if prior is None else prior + out
+        out = self._mlp_factored(state, action if prior is None else torch.cat((action, prior / self.dt), -1))
+        out = out.mul_(self.dt)
+        return out if prior is None else out.add_(prior)
 
     def _mlp_factored(self, state: Tensor, action_part: Tensor) -> Tensor:
         """The MLP on [state features, action part], with the first (affine) layer split in two so the
@@ -150,9 +155,13 @@ class DynamicsModel(nn.Module):
         xs = (xs - mean[:ns]) / std[:ns]
         xa = (action_part - mean[ns:]) / std[ns:]
         first, *rest = list(self.mlp)
-        h = F.linear(xs, first.weight[:, :ns], first.bias) + F.linear(xa, first.weight[:, ns:])
+        h = F.linear(xa, first.weight[:, ns:]).add_(F.linear(xs, first.weight[:, :ns], first.bias))
         for layer in rest:
-            h = layer(h)
+            # in place where autograd allows it (no_grad, as in CAI): same values, no new activations
+            if isinstance(layer, nn.ReLU) and not (torch.is_grad_enabled() and h.requires_grad):
+                h = h.relu_()
+            else:
+                h = layer(h)
         return h
 
     def forward(self, state: Tensor, action: Tensor) -> Tensor:

@@ -2,7 +2,11 @@
 
 One iteration: a rollout of `steps_per_iteration` HL steps, the method's reward terms (CAI from the
 dynamics model on the reached state), the PPO update, then dynamics training on the replay buffer.
-Every `eval_interval` iterations (and before the first), a deterministic evaluation on a separate env.
+Every `eval_interval` iterations (and before the first), a deterministic evaluation on a separate env,
+then the caller's `on_eval` hook (orchestration renders and uploads a GIF there).
+
+Nothing here looks anything up: the Go2's low-level policy arrives loaded (`lowlevel_policy`, a
+caiman.sim.go2_policy.Go2Policy) and serves the training env, every evaluation and every hook.
 
 Metrics are buffered and handed to the sink at each checkpoint together with the checkpoint itself,
 so a run killed between checkpoints resumes from the last one and replays the lost iterations
@@ -19,7 +23,7 @@ from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import torch
 from rsl_rl.algorithms import PPO
@@ -27,6 +31,10 @@ from rsl_rl.algorithms import PPO
 from caiman import faults
 from caiman.learn.rewards import RewardComposer, StepContext
 from caiman.spec import RunSpec
+
+if TYPE_CHECKING:
+    from caiman.sim.evaluate import EvalResult
+    from caiman.sim.go2_policy import Go2Policy
 
 POLICY_PREV_ACTION = slice(14, 17)  # previous action inside the HL observation (Table I order)
 SATURATED = 0.999  # a command component at or beyond this share of its limit counts as saturated
@@ -48,8 +56,9 @@ class MetricSink(Protocol):
     def log_checkpoint(self, path: Path, iteration: int) -> None:
         """A checkpoint has been written."""
 
-    def log_eval(self, iteration: int, result: Any, trainer: Trainer) -> None:
-        """An evaluation finished (the sink may render a rollout, keep the result...)."""
+
+EvalHook = Callable[[int, "EvalResult", Callable], None]
+"""on_eval(iteration, result, policy): called after each evaluation with the deterministic policy."""
 
 
 @dataclass
@@ -198,9 +207,13 @@ class Trainer:
         residual_init: Path | None = None,
         progress: Callable[[int, dict[str, float]], None] | None = None,
         owner: str | None = None,
+        lowlevel_policy: Go2Policy | None = None,
+        on_eval: EvalHook | None = None,
     ):
         """`owner`: the id of the tracked run this trainer writes for (MLflow's run id); it is recorded
-        in every checkpoint, and a checkpoint recorded for another owner is refused."""
+        in every checkpoint, and a checkpoint recorded for another owner is refused.
+        `lowlevel_policy`: the Go2's LL policy, loaded by the caller (a Go2 task needs one; a run keeps
+        the copy it pinned, caiman.orchestrate.lowlevel_policy). `on_eval`: see EvalHook."""
         from caiman.learn.dynamics import DynamicsLearner
         from caiman.learn.influence import CAIEstimator
         from caiman.sim.env import PushEnv
@@ -214,11 +227,8 @@ class Trainer:
         torch.set_num_threads(self.nthread)
         torch.manual_seed(run.seed)
 
-        self.lowlevel_policy: Path | None = None  # the Go2 LL policy this run keeps (resumes included)
-        if run.task.robot == "go2":
-            from caiman.lowlevel.policy import pin_lowlevel_policy
-
-            self.lowlevel_policy = pin_lowlevel_policy(self.workdir / "lowlevel")
+        self.lowlevel_policy = lowlevel_policy
+        self.on_eval = on_eval
         self.env = PushEnv(
             run.task,
             run.train.num_envs,
@@ -436,7 +446,7 @@ class Trainer:
         return metrics
 
     def _evaluate(self) -> None:
-        from caiman.sim.evaluate import evaluate
+        from caiman.sim.evaluate import eval_seed, evaluate
 
         t = self.run.train
         self.alg.eval_mode()
@@ -453,7 +463,7 @@ class Trainer:
             recorded,
             t.eval_episodes,
             min(t.eval_num_envs, t.eval_episodes),
-            seed=self.run.seed + 1_000_003,
+            seed=eval_seed(self.run.seed),
             lowlevel_policy=self.lowlevel_policy,
         )
         self.alg.train_mode()
@@ -465,8 +475,8 @@ class Trainer:
             "perf/eval_s": time.perf_counter() - t0,
         }
         self._merge_pending(self.iteration, row)
-        if self.sink is not None:
-            self.sink.log_eval(self.iteration, result, self)
+        if self.on_eval is not None:
+            self.on_eval(self.iteration, result, self.policy_fn())
 
     def _merge_pending(self, iteration: int, row: dict[str, float]) -> None:
         if self.pending and self.pending[-1][0] == iteration:

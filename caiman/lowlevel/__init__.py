@@ -1,1 +1,5 @@
-"""Low-level locomotion: the Go2 velocity-tracking task, its PPO training and evaluation."""
+"""Training, evaluating and reporting the Go2 low-level policy (`caiman lowlevel ...`).
+
+An upper layer: it uses learn, track, orchestrate and report, and nothing below imports it. The
+velocity-tracking env itself is caiman.sim.go2_velocity, its spec caiman.lowlevel_spec.
+"""

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from caiman.lowlevel.env import Go2VelocityEnv
-from caiman.lowlevel.spec import LowLevelSpec
+from caiman.lowlevel_spec import LowLevelSpec
+from caiman.sim.go2_velocity import Go2VelocityEnv
 
 AXES = ("vx", "vy", "wz")
 Policy = Callable[[torch.Tensor], torch.Tensor]  # (N, 48) policy observations -> (N, 12) actions

@@ -18,7 +18,8 @@ asking for more iterations.
 `register_lowlevel` makes the policy a version of `spec.model_name` with the alias `seed<k>`:
 `lowlevel-<robot>` for the default profile, `lowlevel-<robot>-<profile>` for another (e.g.
 `lowlevel-go2-smoke`), so that a smoke policy never becomes the `lowlevel-go2` a Go2 HL run loads.
-MLflow reserves `latest`: `resolve_lowlevel(robot, profile=...)` picks the newest version for it.
+MLflow reserves `latest`: `caiman.track.registry.resolve_lowlevel(robot, profile=...)` picks the newest
+version for it.
 """
 
 from __future__ import annotations
@@ -40,9 +41,10 @@ import torch
 from rsl_rl.algorithms import PPO
 
 from caiman.learn.trainer import atomic_torch_save, flush_to_sink, load_checkpoint, ppo_runner_config
-from caiman.lowlevel.env import Go2VelocityEnv
 from caiman.lowlevel.evaluate import AXES, LowLevelEval, evaluate_lowlevel
-from caiman.lowlevel.spec import LowLevelSpec, lowlevel_model_name
+from caiman.lowlevel_spec import LowLevelSpec
+from caiman.paths import workdir_root
+from caiman.sim.go2_velocity import Go2VelocityEnv
 
 HASH_TAG = "caiman.lowlevel.hash"
 DEFAULT_EXPERIMENT = "lowlevel"
@@ -272,8 +274,6 @@ def load_policy_module(path: str | Path) -> torch.jit.ScriptModule:
 def default_workdir(spec: LowLevelSpec) -> Path:
     """Local scratch of a low-level run: `CAIMAN_WORKDIR` (else `.caiman/runs`) / lowlevel-<robot>-<hash>
     (the hash alone names the run, whatever its profile: a run keeps its checkpoint across versions)."""
-    from caiman.orchestrate.execute import workdir_root
-
     return workdir_root() / f"lowlevel-{spec.robot}-{spec.hash}"
 
 
@@ -404,21 +404,3 @@ def register_lowlevel(c, run_id: str, spec: LowLevelSpec) -> str:
         spec.seed,
         f"CAIMAN low-level velocity-tracking policy for {spec.robot} (TorchScript)",
     )
-
-
-def resolve_lowlevel(robot: str, alias: str = "latest", profile: str = "default") -> tuple[str, Path]:
-    """(version, local path of policy.pt) of `lowlevel_model_name(robot, profile)@alias` ('latest':
-    the newest version). Only versions tagged `caiman.profile: <profile>` count: a store written before
-    the names were profile-scoped may hold smoke versions under `lowlevel-<robot>`, which are skipped
-    (`latest`, `run:<hash>`) or refused (an alias that names one)."""
-    from caiman.track.registry import resolve_version
-
-    if profile == "default":
-        hint = (
-            f"`caiman lowlevel train --robot {robot}` registers it (a --profile P run registers "
-            f"lowlevel-{robot}-P instead, which is never the default)"
-        )
-    else:
-        hint = f"`caiman lowlevel train --robot {robot} --profile {profile}` registers it"
-    name = lowlevel_model_name(robot, profile)
-    return resolve_version(name, alias, "policy.pt", hint, "--policy", {"caiman.profile": profile})

@@ -19,14 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from caiman.errors import SpecError
+from caiman.paths import workdir_root
 from caiman.spec import RunSpec
 
 CHECKPOINT = "checkpoint.pt"
-
-
-def workdir_root() -> Path:
-    """Local scratch for checkpoints: `CAIMAN_WORKDIR`, else `.caiman/runs` in the working folder."""
-    return Path(os.environ.get("CAIMAN_WORKDIR", Path.cwd() / ".caiman" / "runs"))
 
 
 def run_workdir(spec_hash: str, run_id: str) -> Path:
@@ -146,8 +142,14 @@ def execute(
     experiment_id: str | None = None,
     gifs: bool = True,
 ) -> RunOutcome:
-    """Train `spec` into its MLflow run (resuming if it exists); FINISHED runs are skipped."""
+    """Train `spec` into its MLflow run (resuming if it exists); FINISHED runs are skipped.
+
+    A Go2 run's LL policy is pinned in its work folder and loaded here, once (the resolution is
+    caiman.orchestrate.lowlevel_policy's); the trainer uses that one object for training, evaluation
+    and the evaluation GIFs (an on_eval hook, when `gifs`)."""
     from caiman.learn.trainer import Trainer
+    from caiman.orchestrate.artifacts import eval_gif_hook, finish_run, gifs_enabled
+    from caiman.orchestrate.lowlevel_policy import run_lowlevel_policy
     from caiman.track.run import RunTracker, find_run
     from caiman.track.store import ensure_experiment
 
@@ -163,7 +165,7 @@ def execute(
 
         fresh_residual = resolve_residual(spec.residual_from, spec.residual_alias)
     check_workdir()
-    tracker = RunTracker.open(spec, exp_id, gifs=gifs, existing=existing)
+    tracker = RunTracker.open(spec, exp_id, existing=existing)
     try:
         workdir = run_workdir(spec.hash, tracker.run_id)
         workdir.mkdir(parents=True, exist_ok=True)
@@ -177,6 +179,10 @@ def execute(
             )
         elif spec.residual_from:
             residual = _pinned_residual(spec, tracker)
+        lowlevel = run_lowlevel_policy(spec.task, workdir / "lowlevel")
+        if lowlevel is not None:
+            tracker.log_lowlevel(workdir / "lowlevel")
+        on_eval = eval_gif_hook(spec, tracker, lowlevel) if gifs_enabled(gifs) else None
         trainer: Trainer | None = None
 
         def reported(it: int, metrics: dict[str, float]) -> None:
@@ -196,9 +202,11 @@ def execute(
             residual_init=residual,
             progress=reported if progress is not None else None,
             owner=tracker.run_id,
+            lowlevel_policy=lowlevel,
+            on_eval=on_eval,
         )
         result = trainer.train()
-        tracker.finish(trainer)
+        finish_run(tracker, trainer)
     except KeyboardInterrupt:
         tracker.fail("interrupted")
         raise

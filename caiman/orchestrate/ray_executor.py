@@ -56,7 +56,7 @@ def run_ray(
     """
     import ray
 
-    from caiman.orchestrate.execute import workdir_root
+    from caiman.paths import workdir_root
     from caiman.track.store import tracking_uri
 
     states = initial_states(specs)

@@ -215,6 +215,7 @@ def manifest_notes(source: str | Path, overrides: dict[str, Any]) -> list[str]:
 def render_task_pictures(collected: Collected, out: Path, notes: list[str]) -> dict[str, str]:
     """tasks/<task>.png per task via caiman.sim.render.render_task; failures become notes."""
     try:
+        from caiman.orchestrate.lowlevel_policy import lowlevel_policy_for
         from caiman.sim.render import render_task
     except Exception as exc:
         notes.append(f"task pictures skipped: caiman.sim.render.render_task unavailable ({_why(exc)})")
@@ -227,7 +228,7 @@ def render_task_pictures(collected: Collected, out: Path, notes: list[str]) -> d
         rel = f"tasks/{spec.task.name}.png"
         try:
             (out / "tasks").mkdir(parents=True, exist_ok=True)
-            render_task(spec.task, out / rel)
+            render_task(spec.task, out / rel, lowlevel_policy=lowlevel_policy_for(spec.task))
         except Exception as exc:
             notes.append(f"task picture {spec.task.name} skipped ({_why(exc)})")
             continue

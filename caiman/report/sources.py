@@ -41,7 +41,9 @@ def store_has_runs(experiment: str) -> bool:
 def choose_source(experiment: str, out: Path, overrides: dict[str, Any] | None = None) -> ReportSource:
     """The store if it has runs of `experiment`; else `out/histories.csv` with the profile and
     overrides of its export.json (`overrides` given here win); else a source of None."""
-    if store_has_runs(experiment):
+    # an experiment given as a YAML path is tracked under its name, the file's stem
+    name = Path(experiment).stem if str(experiment).endswith((".yaml", ".yml")) else experiment
+    if store_has_runs(name):
         return ReportSource(experiment, "mlflow", None, dict(overrides or {}))
     histories = Path(out) / HISTORIES_FILE
     if not histories.is_file():

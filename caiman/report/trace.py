@@ -41,6 +41,7 @@ def record_cai_trace(run_id: str, out: Path, seed: int = 0) -> Path:
 
     from caiman.learn.dynamics import load_model
     from caiman.learn.influence import CAIEstimator
+    from caiman.orchestrate.lowlevel_policy import lowlevel_policy_for
     from caiman.sim.render import render_rollout
     from caiman.spec import RunSpec
     from caiman.track.store import tracking_uri
@@ -73,6 +74,7 @@ def record_cai_trace(run_id: str, out: Path, seed: int = 0) -> Path:
             lambda obs: policy(obs["policy"]),
             Path(tmp) / "episode.gif",
             seed=seed,
+            lowlevel_policy=lowlevel_policy_for(spec.task),
             width=320,
             height=200,
             on_step=on_step,

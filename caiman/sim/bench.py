@@ -6,9 +6,12 @@
   episode length): the physical limit on this machine;
 - naive: one MjData per env stepped from Python on one thread, gymnasium-style (`mj_step(m, d,
   nstep)` per env, an observation vector built per env, autoreset per env, then stacked, as
-  gymnasium's SyncVectorEnv does).
-Each is timed for `seconds` per repeat; the three are interleaved `repeats` times and the median is
-kept, so that load from other processes hits all three alike.
+  gymnasium's SyncVectorEnv does);
+- env_1thread: the env again on one thread, so that env / naive at the same thread count measures
+  batching alone (env_over_naive_same_threads); env_over_naive compares the env on `nthread` threads
+  with the one-thread loop, batching and threads together (the key kept from before).
+Each is timed for `seconds` per repeat; they are interleaved `repeats` times and the median is
+kept, so that load from other processes hits all alike.
 """
 
 from __future__ import annotations
@@ -26,7 +29,16 @@ from mujoco import batch as mjbatch
 from caiman.sim.env import PushEnv, wrap_angle
 from caiman.spec import TaskSpec
 
-KEYS = ("env_hl_steps_per_s", "raw_hl_steps_per_s", "naive_hl_steps_per_s", "env_over_raw", "env_over_naive")
+KEYS = (
+    "env_hl_steps_per_s",
+    "raw_hl_steps_per_s",
+    "naive_hl_steps_per_s",
+    "env_over_raw",
+    "env_over_naive",
+    "env_1thread_hl_steps_per_s",
+    "env_over_naive_same_threads",
+    "nthread",
+)
 
 
 def random_commands(task: TaskSpec, n: int, k: int, seed: int) -> np.ndarray:
@@ -99,7 +111,8 @@ def bench_env(
     nthread: int | None = None,
     seed: int = 0,
 ) -> dict[str, dict[str, float]]:
-    """HL steps per second (env, raw, naive) and the ratios env/raw and env/naive, per env count.
+    """HL steps per second (env, raw, naive, env on one thread) and the ratios env/raw, env/naive
+    (env on `nthread` threads, naive on one) and env/naive on one thread each, per env count.
 
     A rate counts env transitions: batch steps per second times the number of envs.
 
@@ -114,15 +127,16 @@ def bench_env(
     for n in num_envs_list:
         rates = _bench_one(task, n, seconds, repeats, nthread, seed)
         # HL steps of single envs per second: batch calls per second times N
-        e, r, v = (n * statistics.median(rates[x]) for x in ("env", "raw", "naive"))
-        results[str(n)] = dict(zip(KEYS, (e, r, v, e / r, e / v), strict=True))
+        e, r, v, e1 = (n * statistics.median(rates[x]) for x in ("env", "raw", "naive", "env_1thread"))
+        results[str(n)] = dict(zip(KEYS, (e, r, v, e / r, e / v, e1, e1 / v, float(nthread)), strict=True))
     return results
 
 
 def _bench_one(
     task: TaskSpec, n: int, seconds: float, repeats: int, nthread: int, seed: int
 ) -> dict[str, list]:
-    """Batch calls per second of env, raw and naive, `repeats` interleaved measurements each."""
+    """Batch calls per second of env, raw, naive and env_1thread, `repeats` interleaved measurements
+    each."""
     env = PushEnv(task, n, seed, nthread=nthread)
     cmds = random_commands(task, n, 16, seed)
     tcmds = torch.from_numpy(cmds).float()
@@ -133,7 +147,7 @@ def _bench_one(
     episode = env.max_episode_length
     naive = _Naive(env)
     nstep = round(task.hl_dt / task.physics_dt)
-    k = {"env": 0, "raw": 0, "naive": 0}
+    k = {"env": 0, "raw": 0, "naive": 0, "env_1thread": 0}
 
     def run_env() -> None:
         env.step(tcmds[k["env"] % 16])
@@ -151,25 +165,42 @@ def _bench_one(
         k["naive"] += 1
 
     runs = {"env": run_env, "raw": run_raw, "naive": run_naive}
+    if nthread > 1:
+        env1 = PushEnv(task, n, seed, nthread=1)
+
+        def run_env1() -> None:
+            env1.step(tcmds[k["env_1thread"] % 16])
+            k["env_1thread"] += 1
+
+        runs["env_1thread"] = run_env1
     for fn in runs.values():  # warm-up
         fn()
     rates: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(repeats):
         for name, fn in runs.items():
             rates[name].append(calls_per_second(fn, seconds))
+    if nthread == 1:  # the env itself runs on one thread
+        rates["env_1thread"] = rates["env"]
     return rates
 
 
 def format_bench(results: dict[str, dict[str, float]]) -> str:
     """A plain-text table of bench_env's results."""
+    nthread = next(iter(results.values()), {}).get("nthread", 1)
     lines = [
-        f"{'envs':>6} {'env HL/s':>10} {'raw HL/s':>10} {'naive HL/s':>11} {'env/raw':>8} {'env/naive':>10}"
+        f"{'envs':>6} {'env HL/s':>10} {'raw HL/s':>10} {'naive HL/s':>11} {'env1 HL/s':>10} {'env/raw':>8} "
+        f"{'env/naive':>10} {'env1/naive':>11}"
     ]
     for n, r in results.items():
         lines.append(
             f"{n:>6} {r['env_hl_steps_per_s']:>10.1f} {r['raw_hl_steps_per_s']:>10.1f} "
-            f"{r['naive_hl_steps_per_s']:>11.1f} {r['env_over_raw']:>8.3f} {r['env_over_naive']:>10.2f}"
+            f"{r['naive_hl_steps_per_s']:>11.1f} {r['env_1thread_hl_steps_per_s']:>10.1f} {r['env_over_raw']:>8.3f} "
+            f"{r['env_over_naive']:>10.2f} {r['env_over_naive_same_threads']:>11.2f}"
         )
+    lines.append(
+        f"env, raw: {nthread:.0f} threads; naive and env1: 1 thread. env/naive mixes batching and threads; "
+        "env1/naive is batching alone (same thread count)."
+    )
     return "\n".join(lines)
 
 

@@ -10,12 +10,16 @@ from __future__ import annotations
 
 import os
 import statistics
+from typing import TYPE_CHECKING
 
 import torch
 
 from caiman.sim.bench import calls_per_second, random_commands
 from caiman.sim.env import PushEnv
 from caiman.spec import TaskSpec
+
+if TYPE_CHECKING:
+    from caiman.sim.go2_policy import Go2Policy
 
 ROBOTS = ("planar", "go2")
 
@@ -27,14 +31,16 @@ def bench_robot(
     repeats: int = 5,
     nthread: int | None = None,
     seed: int = 0,
+    lowlevel_policy: Go2Policy | None = None,
 ) -> dict[str, dict[str, float]]:
     """{str(num_envs): {"planar_hl_steps_per_s", "go2_hl_steps_per_s", "go2_over_planar"}}; a rate
-    counts env transitions (batch steps per second times the number of envs)."""
+    counts env transitions (batch steps per second times the number of envs). The Go2 walks under
+    `lowlevel_policy` (resolved by the caller; see make_lowlevel)."""
     nthread = nthread or os.cpu_count() or 1
     torch.set_num_threads(nthread)
     results: dict[str, dict[str, float]] = {}
     for n in num_envs_list:
-        rates = _bench_one(task, n, seconds, repeats, nthread, seed)
+        rates = _bench_one(task, n, seconds, repeats, nthread, seed, lowlevel_policy)
         planar, go2 = (statistics.median(rates[r]) for r in ROBOTS)
         results[str(n)] = {
             "planar_hl_steps_per_s": planar,
@@ -54,11 +60,22 @@ def _stepper(env: PushEnv, cmds: torch.Tensor):
     return step
 
 
-def _bench_one(task: TaskSpec, n: int, seconds: float, repeats: int, nthread: int, seed: int) -> dict:
+def _bench_one(
+    task: TaskSpec, n: int, seconds: float, repeats: int, nthread: int, seed: int, policy: Go2Policy | None
+) -> dict:
     """HL steps per second of each robot, `repeats` interleaved measurements each."""
     cmds = torch.from_numpy(random_commands(task, n, 16, seed)).float()
     steps = {
-        r: _stepper(PushEnv(task.model_copy(update={"robot": r}), n, seed, nthread=nthread), cmds)
+        r: _stepper(
+            PushEnv(
+                task.model_copy(update={"robot": r}),
+                n,
+                seed,
+                nthread=nthread,
+                lowlevel_policy=policy if r == "go2" else None,
+            ),
+            cmds,
+        )
         for r in ROBOTS
     }
     for step in steps.values():  # warm-up

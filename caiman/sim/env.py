@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import os
 import time
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -38,9 +38,13 @@ from mujoco import batch as mjbatch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from caiman.errors import SpecError
 from caiman.sim import scene
 from caiman.sim.lowlevel import LowLevel, PlanarLowLevel
 from caiman.spec import TaskSpec
+
+if TYPE_CHECKING:
+    from caiman.sim.go2_policy import Go2Policy
 
 MAX_SPEED = 100.0  # m/s or rad/s: any qvel faster than this is an instability
 MAX_DISTANCE = 1e3  # any |qpos| beyond this (m, rad) is an instability
@@ -52,21 +56,23 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-def make_lowlevel(task: TaskSpec, model: mujoco.MjModel, policy_file: Path | None = None) -> LowLevel:
-    """The low level a task asks for. The Go2's policy is `policy_file` (one `pin_lowlevel_policy`
-    wrote), else CAIMAN_LOWLEVEL_POLICY (a TorchScript file), else the newest `lowlevel-go2` in the
-    MLflow registry; without one, a SpecError names `caiman lowlevel train --robot go2`."""
+def make_lowlevel(task: TaskSpec, model: mujoco.MjModel, policy: Go2Policy | None = None) -> LowLevel:
+    """The low level a task asks for. The Go2 walks under `policy`, resolved and loaded by the caller
+    (caiman.orchestrate.lowlevel_policy); without one, a SpecError names `caiman lowlevel train
+    --robot go2` and CAIMAN_LOWLEVEL_POLICY."""
     if task.robot == "planar":
         return PlanarLowLevel(task, model)
     if task.robot == "go2":
-        from caiman.lowlevel.policy import load_lowlevel_policy, load_pinned_policy
         from caiman.sim.go2_lowlevel import Go2LowLevel
+        from caiman.sim.go2_policy import TRAIN_HINT
 
-        if policy_file is not None:
-            policy, spec, source = load_pinned_policy(policy_file)
-        else:
-            policy, spec, source = load_lowlevel_policy()
-        return Go2LowLevel(task, model, policy, spec, source)
+        if policy is None:
+            raise SpecError(
+                "robot go2",
+                "no low-level policy given (CAIMAN_LOWLEVEL_POLICY or the `lowlevel-go2` registered "
+                f"model, resolved by caiman.orchestrate.lowlevel_policy); {TRAIN_HINT}",
+            )
+        return Go2LowLevel(task, model, policy.module, policy.spec, policy.source)
     raise NotImplementedError(f"low level {task.robot!r} is not implemented yet")
 
 
@@ -80,7 +86,7 @@ class PushEnv(VecEnv):
         seed: int,
         nthread: int | None = None,
         device="cpu",
-        lowlevel_policy: Path | None = None,
+        lowlevel_policy: Go2Policy | None = None,
     ):
         self.task = task
         self.num_envs = int(num_envs)

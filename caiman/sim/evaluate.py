@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -14,7 +14,16 @@ from tensordict import TensorDict
 from caiman.sim.env import PushEnv
 from caiman.spec import TaskSpec
 
+if TYPE_CHECKING:
+    from caiman.sim.go2_policy import Go2Policy
+
 Policy = Callable[[TensorDict], torch.Tensor]
+EVAL_SEED_OFFSET = 1_000_003  # evaluation envs never replay a training env's episodes
+
+
+def eval_seed(seed: int) -> int:
+    """The env seed of a run's evaluations (and its evaluation GIFs)."""
+    return seed + EVAL_SEED_OFFSET
 
 
 @dataclass(frozen=True)
@@ -33,14 +42,14 @@ def evaluate(
     num_envs: int,
     seed: int,
     nthread: int | None = None,
-    lowlevel_policy: Path | None = None,
+    lowlevel_policy: Go2Policy | None = None,
 ) -> EvalResult:
     """Run `policy` for `episodes` full episodes on `num_envs` parallel envs (fewer if episodes is smaller).
 
     Deterministic for a given seed (and a deterministic policy). Domain randomisation stays on, as in
     training. Success is the object-target distance below task.success_threshold at the last step;
     an episode ended early by an instability counts as a failure, with its last finite distance.
-    `lowlevel_policy`: the Go2 LL policy a run pinned (see make_lowlevel).
+    `lowlevel_policy`: the Go2's LL policy, loaded by the caller (see make_lowlevel).
     """
     if episodes <= 0:
         raise ValueError("episodes must be > 0")

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from caiman.sim.scene import GRAVITY, GROUND_BITS, PUSH_BITS
+from caiman.sim.mjcf import GRAVITY, GROUND_BITS, PUSH_BITS
 
 LEGS = ("FR", "FL", "RR", "RL")
 PARTS = ("hip", "thigh", "calf")
@@ -54,6 +54,9 @@ ACTUATOR_NAMES = tuple(f"{leg}_{part}" for leg in LEGS for part in PARTS)
 FOOT_GEOMS = tuple(f"{leg}_foot" for leg in LEGS)
 BASE_BODY = "robot"
 TRUNK_GEOM = "trunk"
+FLOOR = "floor"
+FOOT_SENSORS = tuple(f"{f}_ground" for f in FOOT_GEOMS)
+TRUNK_SENSOR = "trunk_ground"
 
 # Published parameters (mujoco_menagerie unitree_go2).
 BASE_MASS = 6.921
@@ -257,3 +260,17 @@ def go2_model(solver: SolverSettings = SOLVER, kp: float = KP, kd: float = KD) -
     model = mujoco.MjModel.from_xml_string(go2_mjcf(solver, kp, kd))
     model.key_ctrl[0] = holding_ctrl(model)
     return model
+
+
+def ground_contact_sensors(floor: str = FLOOR) -> list[str]:
+    """The <sensor> children the low level reads: each foot's and the trunk's contact with the floor
+    geom (FOOT_SENSORS, TRUNK_SENSOR); the LL env's standalone model and the HL scene
+    (caiman.sim.scene) both carry them for the Go2."""
+    sensors = [
+        f'<contact name="{s}" geom1="{g}" geom2="{floor}" data="found" num="1"/>'
+        for s, g in zip(FOOT_SENSORS, FOOT_GEOMS, strict=True)
+    ]
+    sensors.append(
+        f'<contact name="{TRUNK_SENSOR}" geom1="{TRUNK_GEOM}" geom2="{floor}" data="found" num="1"/>'
+    )
+    return sensors

@@ -1,8 +1,8 @@
-"""The Go2 low level: a trained velocity-tracking policy (caiman.lowlevel) walks the Go2 in the HL scene.
+"""The Go2 low level: a trained velocity-tracking policy walks the Go2 in the HL scene.
 
 One HL step (task.hl_dt, 0.2 s) is task.ll_per_hl LL steps (task.ll_dt, 0.02 s, the LL's control_dt).
-Each LL step builds the LL policy observation of every simulation with caiman.lowlevel.env's own
-functions (policy_observation: base-frame velocities, projected gravity, the HL command as the
+Each LL step builds the LL policy observation of every simulation with the LL env's own
+functions (caiman.sim.go2_velocity: policy_observation: base-frame velocities, projected gravity, the HL command as the
 velocity command, joint angles and velocities, the previous action; clean, as the LL's evaluation
 sees it), runs one batched TorchScript inference (CPU, inference mode), turns the actions into PD
 targets (joint_targets: nominal + action_scale * clipped action) and runs the LL step's physics
@@ -14,8 +14,9 @@ A Go2 that falls (the LL spec's termination: trunk on the ground, tilt or base h
 every LL step as the LL env does) is reported in Advance.fell; the env treats it as unstable and
 resets it.
 
-The policy and its LowLevelSpec come from caiman.lowlevel.policy (CAIMAN_LOWLEVEL_POLICY, the
-registry, or the copy a training run pinned).
+The policy and its LowLevelSpec are given, already loaded (caiman.sim.go2_policy.Go2Policy): the
+caller resolves them (caiman.orchestrate.lowlevel_policy: CAIMAN_LOWLEVEL_POLICY, the registry, or the
+copy a training run pinned).
 """
 
 from __future__ import annotations
@@ -26,9 +27,9 @@ import torch
 from mujoco import batch as mjbatch
 
 from caiman.errors import SpecError
-from caiman.lowlevel import env as llenv
-from caiman.lowlevel.spec import LowLevelSpec, load_lowlevel
+from caiman.lowlevel_spec import LowLevelSpec
 from caiman.sim import go2
+from caiman.sim import go2_velocity as llenv
 from caiman.sim.lowlevel import Advance, LowLevel
 from caiman.spec import TaskSpec
 
@@ -45,12 +46,12 @@ class Go2LowLevel(LowLevel):
         task: TaskSpec,
         model: mujoco.MjModel,
         policy: torch.jit.ScriptModule,
-        spec: LowLevelSpec | None = None,
+        spec: LowLevelSpec,
         source: str = "",
     ):
         super().__init__(task, model)
         self.policy = policy
-        self.spec = spec if spec is not None else load_lowlevel("go2")
+        self.spec = spec
         self.source = source
         t, c = self.spec.timing, self.spec.control
         dt = float(model.opt.timestep)

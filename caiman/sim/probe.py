@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -26,6 +27,9 @@ from tensordict import TensorDict
 from caiman.sim.env import PushEnv
 from caiman.sim.scripted import ScriptedPusher
 from caiman.spec import TaskSpec
+
+if TYPE_CHECKING:
+    from caiman.sim.go2_policy import Go2Policy
 
 TARGET = slice(12, 14)  # the target inside the HL observation (Table I order)
 OBJECT = slice(9, 11)
@@ -97,12 +101,18 @@ def _rel_error(values: np.ndarray) -> float:
 
 
 def episode_outcomes(
-    task: TaskSpec, policy_for, episodes: int, num_envs: int, seed: int, nthread: int | None = None
+    task: TaskSpec,
+    policy_for,
+    episodes: int,
+    num_envs: int,
+    seed: int,
+    nthread: int | None = None,
+    lowlevel_policy: Go2Policy | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(success at the episode's end, share of steps at the target) for `episodes` full episodes of
     `policy_for(num_envs)` on a fresh env; envs start desynchronised only by their own resets."""
     n = min(num_envs, episodes)
-    env = PushEnv(task, n, seed, nthread=nthread)
+    env = PushEnv(task, n, seed, nthread=nthread, lowlevel_policy=lowlevel_policy)
     policy = policy_for(n)
     success, share = [], []
     at_target = np.zeros(n)
@@ -130,13 +140,14 @@ def _estimate(
     max_episodes: int,
     seed: int,
     nthread: int | None,
+    lowlevel_policy: Go2Policy | None,
     stop_at_certainty: bool = False,
 ) -> Estimate:
     """Batches of `batch` episodes (seeds seed, seed+1, ...) until the relative error is reached."""
     values: list[np.ndarray] = []
     k = 0
     while True:
-        outcome = episode_outcomes(task, policy_for, batch, batch, seed + k, nthread)[pick]
+        outcome = episode_outcomes(task, policy_for, batch, batch, seed + k, nthread, lowlevel_policy)[pick]
         values.append(outcome)
         k += 1
         allv = np.concatenate(values)
@@ -153,10 +164,12 @@ def probe_task(
     max_episodes: int = 65536,
     seed: int = 0,
     nthread: int | None = None,
+    lowlevel_policy: Go2Policy | None = None,
 ) -> TaskProbe:
     """The scripted pusher's success, the wall-blind pusher's success (walls only) and the
-    random-direction pusher's discovery rate on `task`, each to `rel_error` where affordable."""
-    args = (rel_error, batch, max_episodes, seed, nthread)
+    random-direction pusher's discovery rate on `task`, each to `rel_error` where affordable (a Go2
+    task walks under `lowlevel_policy`)."""
+    args = (rel_error, batch, max_episodes, seed, nthread, lowlevel_policy)
     scripted = _estimate(task, lambda n: ScriptedPusher(task), 0, *args, stop_at_certainty=True)
     straight = None
     if task.walls:

@@ -8,6 +8,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from collections.abc import Callable  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import TYPE_CHECKING  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -19,6 +20,9 @@ from caiman.sim import scene  # noqa: E402
 from caiman.sim.env import PushEnv  # noqa: E402
 from caiman.spec import TaskSpec  # noqa: E402
 
+if TYPE_CHECKING:
+    from caiman.sim.go2_policy import Go2Policy
+
 
 def scene_camera(task: TaskSpec, azimuth: float = 60.0, elevation: float = -42.0) -> mujoco.MjvCamera:
     """A free camera that frames the robot's and object's start, the walls and the target, from above at an angle."""
@@ -29,6 +33,23 @@ def scene_camera(task: TaskSpec, azimuth: float = 60.0, elevation: float = -42.0
     cam.distance = 0.8 * float(np.hypot(*(hi - lo))) + 1.5
     cam.azimuth, cam.elevation = azimuth, elevation
     return cam
+
+
+CAMERAS = ("scene", "follow")
+
+
+def follow_camera(distance: float = 4.5, azimuth: float = 60.0, elevation: float = -38.0) -> mujoco.MjvCamera:
+    """A free camera aimed, frame by frame (see aim_between), at the point between robot and object."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.distance, cam.azimuth, cam.elevation = distance, azimuth, elevation
+    return cam
+
+
+def aim_between(cam: mujoco.MjvCamera, env: PushEnv, sim: int = 0) -> None:
+    """Point `cam` at the midpoint of env `sim`'s robot and object."""
+    mid = 0.5 * (env.lowlevel.pose()[sim, :2] + env.object_pose()[sim, :2])
+    cam.lookat[:] = [float(mid[0]), float(mid[1]), 0.0]
 
 
 def _frame(renderer: mujoco.Renderer, env: PushEnv, cam: mujoco.MjvCamera, sim: int = 0) -> np.ndarray:
@@ -65,9 +86,16 @@ def _renderer(env: PushEnv, width: int, height: int) -> mujoco.Renderer:
         ) from err
 
 
-def render_task(task: TaskSpec, out: Path, width: int = 1280, height: int = 800) -> np.ndarray:
-    """Write a PNG of the task's scene (robot and object at the centre of their start ranges); returns the image."""
-    env = PushEnv(task, 1, seed=0, nthread=1)
+def render_task(
+    task: TaskSpec,
+    out: Path,
+    width: int = 1280,
+    height: int = 800,
+    lowlevel_policy: Go2Policy | None = None,
+) -> np.ndarray:
+    """Write a PNG of the task's scene (robot and object at the centre of their start ranges); returns
+    the image. A Go2 task needs its `lowlevel_policy` (see make_lowlevel)."""
+    env = PushEnv(task, 1, seed=0, nthread=1, lowlevel_policy=lowlevel_policy)
     robot = np.array([np.mean(task.robot_init.x), np.mean(task.robot_init.y), 0.0])
     obj = np.array([np.mean(task.object_init.x), np.mean(task.object_init.y), 0.0])
     env.place([0], robot=robot, obj=obj, target=np.asarray(scene.initial_target(task)))
@@ -89,23 +117,30 @@ def render_rollout(
     height: int = 400,
     steps: int | None = None,
     on_step: Callable[[TensorDict, dict], None] | None = None,
-    lowlevel_policy: Path | None = None,
+    lowlevel_policy: Go2Policy | None = None,
+    camera: str = "scene",
 ) -> list[np.ndarray]:
     """Run one episode of `policy` and write it as a GIF, one frame per HL step (fps 5 is real time).
 
     `on_step(obs_before, extras)` sees every step (e.g. to record CAI and contact beside the frames).
-    `lowlevel_policy`: the Go2 LL policy a run pinned (see make_lowlevel).
+    `lowlevel_policy`: the Go2's LL policy, loaded by the caller (see make_lowlevel).
+    `camera`: scene (fixed, framing the whole task) or follow (aimed between robot and object).
     Returns the frames (height, width, 3) uint8.
     """
     out = Path(out)
     if out.suffix.lower() != ".gif":
         raise ValueError(f"{out}: only .gif is supported (Pillow)")
+    if camera not in CAMERAS:
+        raise ValueError(f"camera must be one of {CAMERAS}, not {camera!r}")
     env = PushEnv(task, 1, seed=seed, nthread=1, lowlevel_policy=lowlevel_policy)
-    cam = scene_camera(task)
+    follow = camera == "follow"
+    cam = follow_camera() if follow else scene_camera(task)
     steps = steps or task.episode_steps
     frames = []
     obs = env.get_observations()
     with _renderer(env, width, height) as renderer, torch.inference_mode():
+        if follow:
+            aim_between(cam, env)
         frames.append(_frame(renderer, env, cam))
         for _ in range(steps):
             before = obs
@@ -114,6 +149,8 @@ def render_rollout(
                 on_step(before, extras)
             if bool(dones[0]):
                 break  # the env has already reset: the last frame would show the next episode
+            if follow:
+                aim_between(cam, env)
             frames.append(_frame(renderer, env, cam))
     out.parent.mkdir(parents=True, exist_ok=True)
     images = [Image.fromarray(f) for f in frames]

@@ -48,7 +48,7 @@ The scene runs at go2.PHYSICS_DT (0.005 s, the rate the LL policy is trained at)
 options; TaskSpec.physics_dt (0.01 s in the tasks) is the planar base's timestep and is not used.
 Sensors beyond the planar scene's two contacts: the net robot-object contact force (world frame; the
 planar base's servo-force sensors have no Go2 counterpart) and the foot and trunk floor contacts of
-the LL env (caiman.lowlevel.env.ground_contact_sensors), whose trunk contact is its fall test.
+the LL env (caiman.sim.go2.ground_contact_sensors), whose trunk contact is its fall test.
 """
 
 from __future__ import annotations
@@ -60,13 +60,9 @@ from xml.sax.saxutils import quoteattr
 import mujoco
 import numpy as np
 
+from caiman.sim import go2
+from caiman.sim.mjcf import GRAVITY, GROUND_BITS, PUSH_BITS
 from caiman.spec import ObjectSpec, TaskSpec
-
-GRAVITY = 9.81
-
-# Collision classes: bit 0 (1) is the ground, bit 1 (2) is pushing (robot, object, walls).
-GROUND_BITS = 1
-PUSH_BITS = 2
 
 
 @dataclass(frozen=True)
@@ -121,8 +117,6 @@ def pushing_half_length(task: TaskSpec) -> float:
     """How far ahead of the base the robot's pushing face lies (m): the planar box's front, or the
     Go2's trunk front (its only geom that touches the object)."""
     if task.robot == "go2":
-        from caiman.sim import go2
-
         return go2.TRUNK_HALF[0]
     return 0.5 * ROBOT.size[0]
 
@@ -399,13 +393,10 @@ def _go2_robot() -> tuple[str, str, str, str]:
     TaskSpec.physics_dt), its body (free base "robot" standing at the origin, 12 PD joints), actuators
     and extra sensors: the net robot-object contact force, each foot's and the trunk's floor contact
     (the LL's fall test reads the trunk's)."""
-    from caiman.lowlevel.env import FLOOR, ground_contact_sensors  # lazy: it imports caiman.sim.go2
-    from caiman.sim import go2
-
     sensors = [
         f'<contact name="{SENSOR_ROBOT_OBJECT_FORCE}" body1="robot" body2="object" data="force" '
         f'reduce="netforce" num="1"/>',
-        *ground_contact_sensors(FLOOR),
+        *go2.ground_contact_sensors(go2.FLOOR),
     ]
     return go2.SOLVER.option_xml(), go2.go2_body(), go2.go2_actuators(), "\n    ".join(sensors)
 

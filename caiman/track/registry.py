@@ -1,6 +1,6 @@
 """The Model Registry: residual dynamics models as `residual-<task>` (for transfer to new tasks) and
 low-level policies as `lowlevel-<robot>` (default profile) or `lowlevel-<robot>-<profile>`
-(caiman.lowlevel.spec.lowlevel_model_name).
+(caiman.lowlevel_spec.lowlevel_model_name).
 
 Each finished CAIMAN run adds one version and the alias `seed<k>`. `latest` is MLflow's reserved
 alias for the newest version: `models:/residual-<task>@latest` resolves to it without being set.
@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from caiman.errors import SpecError
+from caiman.lowlevel_spec import lowlevel_model_name
 from caiman.spec import RunSpec, aliased_run
 from caiman.track.store import client, retry_locked, tracking_uri
 
@@ -112,6 +113,22 @@ def resolve_residual(task: str, alias: str = "latest", producer_hint: str = "") 
         else f"a finished CAIMAN run on {task} registers it (e.g. `caiman sweep smoke`)"
     )
     return resolve_version(model_name(task), alias, "model.pt", hint, "--from")
+
+
+def resolve_lowlevel(robot: str, alias: str = "latest", profile: str = "default") -> tuple[str, Path]:
+    """(version, local path of policy.pt) of `lowlevel_model_name(robot, profile)@alias` ('latest':
+    the newest version). Only versions tagged `caiman.profile: <profile>` count: a store written before
+    the names were profile-scoped may hold smoke versions under `lowlevel-<robot>`, which are skipped
+    (`latest`, `run:<hash>`) or refused (an alias that names one)."""
+    if profile == "default":
+        hint = (
+            f"`caiman lowlevel train --robot {robot}` registers it (a --profile P run registers "
+            f"lowlevel-{robot}-P instead, which is never the default)"
+        )
+    else:
+        hint = f"`caiman lowlevel train --robot {robot} --profile {profile}` registers it"
+    name = lowlevel_model_name(robot, profile)
+    return resolve_version(name, alias, "policy.pt", hint, "--policy", {"caiman.profile": profile})
 
 
 def check_in_store(c, mv, field: str = "--from") -> None:

@@ -1,15 +1,15 @@
 """One MLflow run per RunSpec: found by its hash, created with params and tags, resumed into, finished.
 
 `RunTracker` is the trainer's MetricSink. It writes metrics in batches at checkpoints (steps are
-iterations), uploads the latest checkpoint, a GIF of one deterministic evaluation episode at each
-evaluation, and at the end the TorchScript HL policy and (CAIMAN) the residual dynamics model,
-registered as `residual-<task>`.
+iterations) and uploads the latest checkpoint; it uploads whatever files orchestration hands it (the
+pinned Go2 LL policy, evaluation GIFs) and, at the end, the TorchScript HL policy and (CAIMAN) the
+residual dynamics model, registered as `residual-<task>`. It only logs files: it knows neither the
+simulator nor the trainer (no torch, no caiman.sim).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import tempfile
 import time
 from pathlib import Path
@@ -68,17 +68,13 @@ def find_run(experiment_id: str, spec_hash: str):
 class RunTracker:
     """MetricSink writing one RunSpec's results to its MLflow run."""
 
-    def __init__(self, spec: RunSpec, run_id: str, gifs: bool = True):
+    def __init__(self, spec: RunSpec, run_id: str):
         self.spec = spec
         self.run_id = run_id
-        self.gifs = gifs and os.environ.get("CAIMAN_EVAL_GIFS", "1") != "0"
         self.client = client()
-        self._lowlevel_logged = False
 
     @classmethod
-    def open(
-        cls, spec: RunSpec, experiment_id: str | None = None, gifs: bool = True, existing: Any = _LOOK_UP
-    ) -> RunTracker:
+    def open(cls, spec: RunSpec, experiment_id: str | None = None, existing: Any = _LOOK_UP) -> RunTracker:
         """Find the run for `spec` (resume) or create it with params, tags and the resolved spec.
 
         A caller that has just looked the run up passes it as `existing` (or None), sparing a second search.
@@ -89,10 +85,10 @@ class RunTracker:
         c = client()
         if existing is not None:
             retry_locked(c.update_run)(existing.info.run_id, status="RUNNING")
-            return cls(spec, existing.info.run_id, gifs)
+            return cls(spec, existing.info.run_id)
         name = f"{spec.task.name}-{spec.variant}-s{spec.seed}"
         created = retry_locked(c.create_run)(exp_id, run_name=name, tags=run_tags(spec))
-        tracker = cls(spec, created.info.run_id, gifs)
+        tracker = cls(spec, created.info.run_id)
         tracker._log_spec()
         return tracker
 
@@ -137,45 +133,32 @@ class RunTracker:
     def log_checkpoint(self, path: Path, iteration: int) -> None:
         retry_locked(self.client.log_artifact)(self.run_id, str(path), "checkpoints")
         retry_locked(self.client.set_tag)(self.run_id, "caiman.checkpoint_iteration", str(iteration))
-        pinned = path.parent / "lowlevel"
-        if pinned.is_dir() and not self._lowlevel_logged:  # the Go2 LL policy this run is pinned to
-            retry_locked(self.client.log_artifacts)(self.run_id, str(pinned), "lowlevel")
-            source = (pinned / "source.txt").read_text().strip()
-            retry_locked(self.client.set_tag)(self.run_id, "caiman.lowlevel_policy", source)
-            self._lowlevel_logged = True
 
-    def log_eval(self, iteration: int, result: Any, trainer: Any) -> None:
-        if not self.gifs:
-            return
-        from caiman.sim.render import render_rollout
+    # ------------------------------------------------------------------ files
 
-        with tempfile.TemporaryDirectory() as tmp:
-            gif = Path(tmp) / f"eval_{iteration:05d}.gif"
-            render_rollout(
-                self.spec.task,
-                trainer.policy_fn(),
-                gif,
-                seed=self.spec.seed + 1_000_003,
-                lowlevel_policy=trainer.lowlevel_policy,
-            )
-            retry_locked(self.client.log_artifact)(self.run_id, str(gif), "eval")
+    def log_artifact(self, path: Path, folder: str) -> None:
+        """Upload one file under `folder` (e.g. an evaluation GIF under `eval`)."""
+        retry_locked(self.client.log_artifact)(self.run_id, str(path), folder)
+
+    def log_lowlevel(self, pinned: Path) -> None:
+        """The Go2 LL policy this run is pinned to: its folder (policy.pt, spec.json, source.txt) as
+        the `lowlevel/` artifacts, and the tag `caiman.lowlevel_policy` (where it came from)."""
+        retry_locked(self.client.log_artifacts)(self.run_id, str(pinned), "lowlevel")
+        source = (pinned / "source.txt").read_text().strip()
+        retry_locked(self.client.set_tag)(self.run_id, "caiman.lowlevel_policy", source)
 
     # ------------------------------------------------------------------ lifecycle
 
-    def finish(self, trainer: Any) -> None:
-        """Upload the final policy (TorchScript) and residual model, register the residual, mark FINISHED."""
-        with tempfile.TemporaryDirectory() as tmp:
-            policy = trainer.export_policy(Path(tmp) / "policy.pt")
-            retry_locked(self.client.log_artifact)(self.run_id, str(policy), "policy")
-            if trainer.dynamics is not None and trainer.dynamics.model.trainable:
-                folder = Path(tmp) / "dynamics"
-                folder.mkdir()
-                trainer.dynamics.save_model(folder / "model.pt")
-                retry_locked(self.client.log_artifacts)(self.run_id, str(folder), "dynamics")
-                if self.spec.method.dynamics == "residual":
-                    from caiman.track.registry import register_residual
+    def finish(self, policy: Path, dynamics: Path | None = None) -> None:
+        """Upload the final policy (a TorchScript file) and the folder of a trained dynamics model
+        (None: nothing trained), register the residual (residual methods), mark FINISHED."""
+        retry_locked(self.client.log_artifact)(self.run_id, str(policy), "policy")
+        if dynamics is not None:
+            retry_locked(self.client.log_artifacts)(self.run_id, str(dynamics), "dynamics")
+            if self.spec.method.dynamics == "residual":
+                from caiman.track.registry import register_residual
 
-                    register_residual(self.client, self.run_id, self.spec)
+                register_residual(self.client, self.run_id, self.spec)
         retry_locked(self.client.set_terminated)(self.run_id, "FINISHED")
 
     def fail(self, reason: str) -> None:

@@ -10,6 +10,7 @@
 #   tanh-std05-raw  both, and w3 on the raw sampled action (Isaac Lab's action_rate_l2)
 # It counts if every seed of a fix reaches >= 0.4 final eval success with command saturation
 # (eval/command_saturation, the share of command components at a limit) below 30 %.
+# Every arm sets both fields, so the arms keep their meaning (and hashes) whatever the defaults are.
 # Run: caiman sweep experiments/diagnosis/e1-action.yaml --workers 2 (resumable).
 description: "Diagnosis E1 - HL action handling: CAIMAN single_object, 5 arms x 3 seeds at the paper budget."
 seeds: [0, 1, 2]
@@ -19,14 +20,15 @@ groups:
   - tasks: [single_object]
     methods: [caiman]
     variant: baseline
+    set: {train.action.bound: clip, train.ppo.init_noise_std: 1.0}
   - tasks: [single_object]
     methods: [caiman]
     variant: tanh
-    set: {train.action.bound: tanh}
+    set: {train.action.bound: tanh, train.ppo.init_noise_std: 1.0}
   - tasks: [single_object]
     methods: [caiman]
     variant: std05
-    set: {train.ppo.init_noise_std: 0.5}
+    set: {train.action.bound: clip, train.ppo.init_noise_std: 0.5}
   - tasks: [single_object]
     methods: [caiman]
     variant: tanh-std05

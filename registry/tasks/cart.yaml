@@ -2,6 +2,10 @@
 # wheels (rear) and two casters (front). It rolls easily along its x axis (rolling_friction) and
 # resists sideways motion (friction, the fixed wheels' lateral grip): asymmetric dynamics that the
 # kinematic prior, derived for a symmetric object, does not know about.
+#
+# Layout rule (diagnosis rung E3, reports/diagnosis/README.md), the same for every task and method:
+# the scripted pusher (caiman/sim/scripted.py) solves >= 90 % of 20 s episodes. Measured with `caiman probe task cart`,
+# 128 episodes of seed 0 (isotropic friction): scripted 0.98.
 description: Push a cart with two fixed wheels and two casters to a fixed target.
 robot: planar
 object:

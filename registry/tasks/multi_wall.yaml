@@ -1,6 +1,11 @@
-# Multi-wall (paper Fig. 3, right): two staggered walls make a slalom. The first (x = 2.6) spans
-# y in [-0.4, 1.2], so the box passes below it; the second (x = 4.0) spans y in [-1.2, 0.4], so
-# the box passes above it; the target lies behind both.
+# Multi-wall (paper Fig. 3, right): two staggered walls. The first (x = 2.6) spans y in
+# [-0.4, 1.2], the second (x = 4.0) spans y in [-1.2, 0.4]; the target lies behind both. The box
+# can slalom (below the first, above the second) or pass below both, the scripted pusher's route.
+#
+# Layout rule (diagnosis rung E3, reports/diagnosis/README.md), the same for every task and method:
+# the scripted pusher (caiman/sim/scripted.py) solves >= 90 % of 20 s episodes, and the same pusher
+# blind to the walls fails (they block the straight push). Measured with `caiman probe task
+# multi_wall`, 128 episodes of seed 0 (isotropic friction): scripted 0.99, wall-blind 0.0.
 description: Push a box through a slalom of two staggered walls.
 robot: planar
 object:

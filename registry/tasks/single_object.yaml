@@ -7,6 +7,10 @@
 #   (front contact is at 0.35 + 0.275 = 0.625 m, the farthest corner contact ~0.77 m);
 # - eps_s = 0.3 m: the box centre within about half a box width of the target;
 # - command limits near a Go2 low level's range: |vx| <= 1 m/s, |vy| <= 0.6 m/s, |wz| <= 1.2 rad/s.
+#
+# Layout rule (diagnosis rung E3, reports/diagnosis/README.md), the same for every task and method:
+# the scripted pusher (caiman/sim/scripted.py) solves >= 90 % of 20 s episodes. Measured with `caiman probe task single_object`,
+# 128 episodes of seed 0 (isotropic friction): scripted 1.0.
 description: Push a box 2.5 m to a fixed target on open ground.
 robot: planar
 object:

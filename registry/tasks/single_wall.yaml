@@ -1,6 +1,11 @@
 # Single wall (paper Fig. 3, middle): a wall across the straight line from the box to the target,
 # so the box has to be pushed around it. The wall spans y in [-0.8, 0.8]; the box (half width
 # 0.275 m) has to pass at |y| > 1.1 m. Layout otherwise as single_object.
+#
+# Layout rule (diagnosis rung E3, reports/diagnosis/README.md), the same for every task and method:
+# the scripted pusher (caiman/sim/scripted.py) solves >= 90 % of 20 s episodes, and the same pusher
+# blind to the walls fails (they block the straight push). Measured with `caiman probe task single_wall`,
+# 128 episodes of seed 0 (isotropic friction): scripted 1.0, wall-blind 0.0.
 description: Push a box around a wall that blocks the direct path to the target.
 robot: planar
 object:

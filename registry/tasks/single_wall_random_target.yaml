@@ -1,5 +1,16 @@
 # Random-target wall task (paper Fig. 8): single_wall with the target drawn at every reset in an
 # area behind the wall. Used to test transfer of the residual dynamics learnt on single_wall.
+# The paper says "an area in front of the wall"; read here as the wall's face toward the target
+# (behind it as seen from the robot's start, around single_wall's fixed target at (4.5, 0)), because
+# the task is single_wall with its fixed target randomised: an area on the robot's side of the wall
+# would leave the wall out of the way (the object starts at x 1.3-1.7, the wall stands at x 3.0),
+# fail the layout rule below (the wall must block the straight push), and leave nothing for a
+# residual learnt against the wall to transfer.
+#
+# Layout rule (diagnosis rung E3, reports/diagnosis/README.md), the same for every task and method:
+# the scripted pusher (caiman/sim/scripted.py) solves >= 90 % of 20 s episodes, and the same pusher
+# blind to the walls fails (they block the straight push). Measured with `caiman probe task single_wall_random_target`,
+# 128 episodes of seed 0 (isotropic friction): scripted 1.0, wall-blind 0.0.
 description: single_wall with the target sampled in an area behind the wall.
 robot: planar
 object:

@@ -1,13 +1,17 @@
-"""Finding a trained low-level policy and the LowLevelSpec it was trained with.
+"""Resolving the Go2 low-level policy, once, above the simulator, which then receives it loaded.
 
 The policy is the TorchScript file named by CAIMAN_LOWLEVEL_POLICY, else the newest version of
 `lowlevel-go2` in the MLflow registry (`load_lowlevel_policy`): the default profile's model only, since
 a policy trained at another profile (e.g. `--profile smoke`) is registered as `lowlevel-go2-<profile>`
-(caiman.lowlevel.spec.lowlevel_model_name) and `lowlevel-go2` versions tagged with another
+(caiman.lowlevel_spec.lowlevel_model_name) and `lowlevel-go2` versions tagged with another
 `caiman.profile` (from stores written before that) are skipped. A training run pins the one it
 starts with (`pin_lowlevel_policy`: a copy in its workdir) and resumes on that copy. The spec is the
 run's spec.json: beside the file, as `caiman lowlevel train` and the pin leave it, or the registered
 version's run artifact; else the built-in registry/lowlevel/<robot>.yaml.
+
+Every result is a caiman.sim.go2_policy.Go2Policy (module, spec, source): orchestration hands it to
+the trainer, which passes the same object to its training env, every evaluation and every GIF, and
+the CLI commands that build a Go2 env outside a run (render, play, probe, bench robot) use it too.
 """
 
 from __future__ import annotations
@@ -21,11 +25,14 @@ import torch
 from pydantic import ValidationError
 
 from caiman.errors import SpecError, from_validation_error
-from caiman.lowlevel.env import POLICY_DIM
-from caiman.lowlevel.spec import LowLevelSpec, load_lowlevel, lowlevel_model_name
+from caiman.lowlevel_catalog import load_lowlevel
+from caiman.lowlevel_spec import LowLevelSpec, lowlevel_model_name
+from caiman.sim.go2_policy import TRAIN_HINT, Go2Policy, load_policy
+from caiman.spec import TaskSpec
+from caiman.track.registry import model_version, resolve_lowlevel
+from caiman.track.store import tracking_uri
 
 POLICY_ENV = "CAIMAN_LOWLEVEL_POLICY"
-TRAIN_HINT = "`caiman lowlevel train --robot go2` trains and registers one"
 
 PINNED_POLICY = "policy.pt"
 PINNED_SPEC = "spec.json"
@@ -50,14 +57,27 @@ def pin_lowlevel_policy(folder: Path) -> Path:
     return pinned
 
 
-def load_pinned_policy(file: Path) -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
+def load_pinned_policy(file: Path) -> Go2Policy:
     """(policy, spec, source) of a file `pin_lowlevel_policy` wrote."""
     note = file.with_name(PINNED_SOURCE)
     origin = note.read_text().strip() if note.is_file() else "unknown"
-    return _load(file, str(file)), spec_beside(file), f"{origin} (pinned at {file})"
+    return Go2Policy(load_policy(file, str(file)), spec_beside(file), f"{origin} (pinned at {file})")
 
 
-def load_lowlevel_policy() -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
+def run_lowlevel_policy(task: TaskSpec, folder: Path) -> Go2Policy | None:
+    """The LL policy of a training run whose work folder pins it in `folder` (pinning it the first
+    time), loaded from the pinned copy; None for a robot without one (the planar base)."""
+    if task.robot != "go2":
+        return None
+    return load_pinned_policy(pin_lowlevel_policy(folder))
+
+
+def lowlevel_policy_for(task: TaskSpec) -> Go2Policy | None:
+    """The LL policy for a Go2 env built outside a run (`load_lowlevel_policy`); None for the planar base."""
+    return load_lowlevel_policy() if task.robot == "go2" else None
+
+
+def load_lowlevel_policy() -> Go2Policy:
     """(policy, the LowLevelSpec it was trained with, where it came from); see the module docstring.
 
     A missing or unloadable policy is one SpecError line that names the command that trains one.
@@ -69,9 +89,7 @@ def load_lowlevel_policy() -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
             raise SpecError(
                 POLICY_ENV, f"{path}: no such file (a TorchScript low-level policy); {TRAIN_HINT}"
             )
-        return _load(file, str(file)), spec_beside(file), str(file)
-    from caiman.lowlevel.train import resolve_lowlevel
-
+        return Go2Policy(load_policy(file, str(file)), spec_beside(file), str(file))
     try:
         version, file = resolve_lowlevel("go2", "latest", "default")  # never a smoke-profile policy
     except SpecError as err:
@@ -80,23 +98,7 @@ def load_lowlevel_policy() -> tuple[torch.jit.ScriptModule, LowLevelSpec, str]:
         ) from None
     name = lowlevel_model_name("go2", "default")
     source = f"{name} version {version}"
-    return _load(file, source), registered_spec(name, version, file), source
-
-
-def _load(file: Path, source: str) -> torch.jit.ScriptModule:
-    try:
-        policy = torch.jit.load(str(file), map_location="cpu")
-        with torch.inference_mode():
-            out = policy(torch.zeros(2, POLICY_DIM))
-    except Exception as err:
-        msg = f"{file}: not a TorchScript low-level policy ({type(err).__name__}); {TRAIN_HINT}"
-        raise SpecError(source, msg) from None
-    if tuple(out.shape) != (2, 12):
-        raise SpecError(
-            source,
-            f"{file}: maps (N, {POLICY_DIM}) observations to {tuple(out.shape[1:])}, not (N, 12)",
-        )
-    return policy
+    return Go2Policy(load_policy(file, source), registered_spec(name, version, file), source)
 
 
 def _read_spec(file: Path) -> LowLevelSpec:
@@ -116,10 +118,7 @@ def spec_beside(policy: Path, robot: str = "go2") -> LowLevelSpec:
 
 def registered_spec(name: str, version: str, policy: Path) -> LowLevelSpec:
     """The spec.json of a registered LL version's run, else the built-in spec (with a warning)."""
-    import mlflow
-
-    from caiman.track.registry import model_version
-    from caiman.track.store import tracking_uri
+    import mlflow  # slow to import: only when a registered version is asked for
 
     robot, _, profile = name.removeprefix("lowlevel-").partition("-")  # lowlevel-<robot>[-<profile>]
     builtin = f"registry/lowlevel/{robot}.yaml" + (f" (profile {profile})" if profile else "")

@@ -43,14 +43,12 @@ from mujoco import batch as mjbatch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from caiman.lowlevel.spec import REWARD_TERMS, ControlSpec, LowLevelSpec, RewardSpec, TerminationSpec
+from caiman.lowlevel_spec import REWARD_TERMS, ControlSpec, LowLevelSpec, RewardSpec, TerminationSpec
 from caiman.sim import go2
+from caiman.sim.go2 import FLOOR, FOOT_SENSORS, TRUNK_SENSOR, ground_contact_sensors
 
 MAX_SPEED = 100.0  # m/s or rad/s: any qvel faster than this is an instability
 MAX_DISTANCE = 1e4  # m: any |qpos| beyond this is an instability
-FLOOR = "floor"
-FOOT_SENSORS = tuple(f"{f}_ground" for f in go2.FOOT_GEOMS)
-TRUNK_SENSOR = "trunk_ground"
 
 OBS_LAYOUT = {
     "base_lin_vel": slice(0, 3),
@@ -64,19 +62,6 @@ OBS_LAYOUT = {
 POLICY_DIM = 48
 PRIVILEGED = ("friction", "added_mass", "pd_scale", "base_height", *(f"contact_{leg}" for leg in go2.LEGS))
 CRITIC_DIM = POLICY_DIM + len(PRIVILEGED)
-
-
-def ground_contact_sensors(floor: str = FLOOR) -> list[str]:
-    """The <sensor> children the low level reads: each foot's and the trunk's contact with the floor
-    geom (FOOT_SENSORS, TRUNK_SENSOR); shared with the HL scene (caiman.sim.scene) for the Go2."""
-    sensors = [
-        f'<contact name="{s}" geom1="{g}" geom2="{floor}" data="found" num="1"/>'
-        for s, g in zip(FOOT_SENSORS, go2.FOOT_GEOMS, strict=True)
-    ]
-    sensors.append(
-        f'<contact name="{TRUNK_SENSOR}" geom1="{go2.TRUNK_GEOM}" geom2="{floor}" data="found" num="1"/>'
-    )
-    return sensors
 
 
 def lowlevel_mjcf(spec: LowLevelSpec) -> str:
@@ -212,7 +197,7 @@ REWARDS: dict[str, RewardFn] = {
         termination,
     )
 }
-assert tuple(REWARDS) == REWARD_TERMS, "caiman.lowlevel.spec.REWARD_TERMS must list the env's reward terms"
+assert tuple(REWARDS) == REWARD_TERMS, "caiman.lowlevel_spec.REWARD_TERMS must list the env's reward terms"
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
