@@ -93,6 +93,11 @@ def play(
                 raise SpecError("RUN", f"run {run_id} has no artifact {path} in {uri}") from None
 
         spec = RunSpec.model_validate(json.loads(fetch("spec.json").read_text()))
+        if frame_numbers is not None and max(frame_numbers) >= spec.task.episode_steps:
+            raise SpecError(
+                "--frames",
+                f"an episode has frames 0..{spec.task.episode_steps - 1}, got {max(frame_numbers)}",
+            )
         policy = torch.jit.load(str(fetch("policy/policy.pt")))
         lowlevel = _lowlevel_policy(fetch) if spec.task.robot == "go2" else None
         contact: list[bool] = []

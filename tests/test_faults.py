@@ -107,9 +107,15 @@ def test_crash_exception_and_nan_are_retried_within_one_invocation(tmp_path: Pat
         assert metric_history(run.run_id, "reward/total").value.map(float).notna().all()
 
 
+# Long enough that a signal sent after the first checkpoints (iteration 3) finds both runs training
+# (a smoke iteration takes ~0.1 s; the driver is signalled within ~0.1 s of the checkpoints), short
+# enough that the rerun which completes them stays cheap.
+LONG, LONG_EVAL = 40, 20
+
+
 def _driver_training_two_runs(tmp_path: Path, monkeypatch):
     """A `caiman sweep` driver whose two workers have written their first checkpoints."""
-    cmd, _ = _setup(tmp_path, monkeypatch, iterations=150, eval_interval=50)
+    cmd, _ = _setup(tmp_path, monkeypatch, iterations=LONG, eval_interval=LONG_EVAL)
     driver = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         wait_until(lambda: _progress() >= 3, 240, "both runs' first checkpoints", every=0.1)
@@ -144,11 +150,11 @@ def test_driver_signal_stops_cleanly_and_a_rerun_completes(tmp_path: Path, monke
 
     stopped = list(experiment_runs("faults").itertuples())
     assert {r.status for r in stopped} == {"FAILED"}
-    assert all(3 <= r.iteration < 150 for r in stopped)
+    assert all(3 <= r.iteration < LONG for r in stopped)
 
     rerun = _sweep(cmd, "--retries", "0")
     assert rerun.returncode == 0, rerun.stdout + rerun.stderr
-    runs = assert_sweep_complete("faults", iterations=150, eval_interval=50)
+    runs = assert_sweep_complete("faults", iterations=LONG, eval_interval=LONG_EVAL)
     assert {r.run_id for r in runs} == {r.run_id for r in stopped}
 
 
@@ -170,10 +176,10 @@ def test_workers_do_not_outlive_a_sigkilled_driver(tmp_path: Path, monkeypatch) 
     from caiman.track.query import experiment_runs
 
     stopped = list(experiment_runs("faults").itertuples())
-    assert {r.status for r in stopped} == {"FAILED"} and all(r.iteration < 150 for r in stopped)
+    assert {r.status for r in stopped} == {"FAILED"} and all(r.iteration < LONG for r in stopped)
     rerun = _sweep(cmd, "--retries", "0")
     assert rerun.returncode == 0, rerun.stdout + rerun.stderr
-    runs = assert_sweep_complete("faults", iterations=150, eval_interval=50)
+    runs = assert_sweep_complete("faults", iterations=LONG, eval_interval=LONG_EVAL)
     assert {r.run_id for r in runs} == {r.run_id for r in stopped}
 
 

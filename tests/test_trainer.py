@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -141,17 +143,23 @@ def _random_policy(limits: torch.Tensor, seed: int):
     return act
 
 
+def _best_easy_eval(method: str, folder: Path) -> float:
+    """The best eval success of `method` trained on EASY (PPO on sparse rewards oscillates)."""
+    spec = resolve_single(Catalog([]), "single_object", method, 0, "paper", EASY)
+    return max(s for _, s in Trainer(spec, folder, nthread=1).train().evals)
+
+
 @pytest.mark.slow
 def test_caiman_and_heuristics_learn_the_easy_task_a_random_policy_does_not(
     tmp_path: Path, catalog: Catalog
 ) -> None:
     from caiman.sim.evaluate import evaluate
 
-    finals = {}
-    for method in ("caiman", "heuristics"):
-        spec = resolve_single(catalog, "single_object", method, 0, "paper", EASY)
-        result = Trainer(spec, tmp_path / method, nthread=1).train()
-        finals[method] = max(s for _, s in result.evals)  # PPO on sparse rewards oscillates: the best eval
+    # the two trainings in two processes at once: each is single-threaded, and the machine has 2 cores
+    methods = ("caiman", "heuristics")
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        bests = pool.map(_best_easy_eval, methods, [tmp_path / m for m in methods])
+        finals = dict(zip(methods, bests, strict=True))
     task = resolve_single(catalog, "single_object", "caiman", 0, "paper", EASY).task
     limits = torch.tensor([task.command_limits.vx, task.command_limits.vy, task.command_limits.wz])
     random_success = evaluate(task, _random_policy(limits, 0), 256, 64, seed=5).success_rate
