@@ -102,7 +102,7 @@ train:
     activation: elu
 
 # A profile other than default registers its policy as lowlevel-go2-<profile> (never lowlevel-go2,
-# which a Go2 HL run loads) and reports it in reports/lowlevel-go2-<profile> (caiman/lowlevel/spec.py
+# which a Go2 HL run loads) and reports it in reports/lowlevel-go2-<profile> (caiman/lowlevel_spec.py
 # lowlevel_model_name, caiman/lowlevel/report.py default_report_folder).
 profiles:
   smoke:
