@@ -47,9 +47,12 @@ def follow_camera(distance: float = 4.5, azimuth: float = 60.0, elevation: float
 
 
 def aim_between(cam: mujoco.MjvCamera, env: PushEnv, sim: int = 0) -> None:
-    """Point `cam` at the midpoint of env `sim`'s robot and object."""
-    mid = 0.5 * (env.lowlevel.pose()[sim, :2] + env.object_pose()[sim, :2])
+    """Point `cam` at the midpoint of env `sim`'s robot and object, backing off as they part so that
+    both stay in view."""
+    robot, obj = env.lowlevel.pose()[sim, :2], env.object_pose()[sim, :2]
+    mid = 0.5 * (robot + obj)
     cam.lookat[:] = [float(mid[0]), float(mid[1]), 0.0]
+    cam.distance = max(4.5, 1.6 * float(np.linalg.norm(robot - obj)) + 2.5)
 
 
 def _frame(renderer: mujoco.Renderer, env: PushEnv, cam: mujoco.MjvCamera, sim: int = 0) -> np.ndarray:
