@@ -132,8 +132,8 @@ def rows(model: type[BaseModel], prefix: str = "") -> list[FieldDoc]:
         t, _ = _strip(info.annotation)
         nested = [m for m in _members(t) if _is_model(m)]
         desc = (info.description or "").replace("\n", " ")
-        if not desc and nested and len(nested) == 1:
-            desc = (nested[0].__doc__ or "").strip().splitlines()[0]
+        if not desc and len(nested) == 1:
+            desc = _doc_line(nested[0])
         out.append(FieldDoc(path, type_name(info.annotation), default_text(info), allowed(info), desc))
         for sub in nested:
             if len(nested) > 1:
