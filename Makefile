@@ -21,8 +21,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[dev,ray]"
 	touch $(STAMP)
 
+# Two pytest workers: most tests wait on single-threaded process start-up (sweep drivers, workers,
+# servers), so two at a time use the second core (10:31 -> 7:20 on the 2-core machine).
 test: install
-	$(BIN)/pytest -q -rs -m "not soak"
+	$(BIN)/pytest -q -rs -n 2 -m "not soak"
 
 soak: install
 	$(BIN)/pytest -q -rs -m soak

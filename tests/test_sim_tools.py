@@ -74,10 +74,12 @@ def test_bench_rates_are_consistent_and_show_the_batching_gain() -> None:
         assert r["env_over_naive_same_threads"] == pytest.approx(same) and r["nthread"] == 2
         assert r["env_over_raw"] < 1.3  # the env adds observations, rewards, resets on top of raw
     # the env's per-call overhead is amortised over the batch (measured: 0.27 -> 0.90 of raw, 0.36 ->
-    # 1.07 of naive, from 1 to 64 envs on 2 cores)
-    assert res["64"]["env_over_raw"] > 1.5 * res["1"]["env_over_raw"]
-    assert res["64"]["env_over_naive"] > 1.5 * res["1"]["env_over_naive"]
-    assert res["64"]["env_over_naive_same_threads"] > 1.5 * res["1"]["env_over_naive_same_threads"]
+    # 1.07 of naive, from 1 to 64 envs on 2 cores, x3; a test running beside this one (make test runs
+    # two at a time) has cut it to x1.4; without batching it would be ~x1)
+    gain = 1.25
+    assert res["64"]["env_over_raw"] > gain * res["1"]["env_over_raw"]
+    assert res["64"]["env_over_naive"] > gain * res["1"]["env_over_naive"]
+    assert res["64"]["env_over_naive_same_threads"] > gain * res["1"]["env_over_naive_same_threads"]
     table = format_bench(res).splitlines()
     assert table[0].split()[:2] == ["envs", "env"] and [line.split()[0] for line in table[1:3]] == ["1", "64"]
     assert "env1/naive is batching alone" in table[-1]

@@ -5,6 +5,7 @@ The app, its root options and the entry point live here; the commands live in on
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -15,6 +16,7 @@ from caiman import __version__, help_format  # noqa: F401 (importing it shows fl
 from caiman.cli import bench, catalog, lowlevel, results, runs, tune
 from caiman.cli.common import State
 from caiman.errors import SpecError
+from caiman.track.interrupts import interrupt
 
 app = typer.Typer(
     add_completion=False,
@@ -67,6 +69,7 @@ app.add_typer(lowlevel.lowlevel_app, name="lowlevel")
 
 def main() -> None:
     """Entry point: one line and exit 2 for bad input, never a traceback for it."""
+    signal.signal(signal.SIGINT, interrupt)  # Ctrl-C waits for a store call in progress
     try:
         rv = app(standalone_mode=False)
     except SpecError as err:

@@ -14,6 +14,7 @@ from caiman.cli.options import MethodOpt, ProfileOpt, SeedOpt, SetOpt, TaskOpt
 from caiman.errors import SpecError
 from caiman.orchestrate.expand import expand, select
 from caiman.overrides import parse_set_args
+from caiman.track.interrupts import interrupt
 
 
 def run(
@@ -104,7 +105,7 @@ def sweep(
 
     def on_term(signum, frame):
         got.append(signum)
-        raise KeyboardInterrupt
+        interrupt()
 
     previous = signal.signal(signal.SIGTERM, on_term)
     try:

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 
 from caiman.spec import RunSpec
+from caiman.track.interrupts import held, interrupt
 
 
 @dataclass
@@ -83,19 +84,18 @@ def _worker(spec_json: str, nthread: int, conn: Connection, gifs: bool) -> None:
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     os.environ["OMP_NUM_THREADS"] = str(nthread)
 
-    def on_term(signum, frame):
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, on_term)
+    for signum in (signal.SIGTERM, signal.SIGINT):  # Ctrl-C reaches the whole process group
+        signal.signal(signum, interrupt)
     _exit_with_driver()
     from caiman.orchestrate.execute import LAST_SUCCESS_KEY, execute
 
     spec = RunSpec.model_validate_json(spec_json)
 
     def progress(it: int, metrics: dict[str, float]) -> None:
-        conn.send(
-            ("progress", spec.hash, it, metrics.get("eval/success_rate", metrics.get(LAST_SUCCESS_KEY)))
-        )
+        with contextlib.suppress(OSError):  # a dead driver: the watch thread stops this worker next
+            conn.send(
+                ("progress", spec.hash, it, metrics.get("eval/success_rate", metrics.get(LAST_SUCCESS_KEY)))
+            )
 
     try:
         outcome = execute(spec, nthread=nthread, progress=progress, gifs=gifs)
@@ -135,8 +135,9 @@ def mark_lost(spec: RunSpec, reason: str) -> str | None:
             return None
         if run.info.status == "RUNNING":
             c = client()
-            retry_locked(c.set_tag)(run.info.run_id, "caiman.error", reason[:5000])
-            retry_locked(c.set_terminated)(run.info.run_id, "FAILED")
+            with held():
+                retry_locked(c.set_tag)(run.info.run_id, "caiman.error", reason[:5000])
+                retry_locked(c.set_terminated)(run.info.run_id, "FAILED")
             return "FAILED"
         return run.info.status
     except Exception:  # the store itself may be what failed; the sweep's own record stands

@@ -17,6 +17,7 @@ from typing import Any
 
 from caiman.spec import RunSpec
 from caiman.track import provenance
+from caiman.track.interrupts import held
 from caiman.track.store import client, ensure_experiment, retry_locked
 
 HASH_TAG = "caiman.hash"
@@ -162,8 +163,9 @@ class RunTracker:
         retry_locked(self.client.set_terminated)(self.run_id, "FINISHED")
 
     def fail(self, reason: str) -> None:
-        retry_locked(self.client.set_tag)(self.run_id, "caiman.error", reason[:5000])
-        retry_locked(self.client.set_terminated)(self.run_id, "FAILED")
+        with held():  # a stop signal between the two would leave the run RUNNING with its error tag
+            retry_locked(self.client.set_tag)(self.run_id, "caiman.error", reason[:5000])
+            retry_locked(self.client.set_terminated)(self.run_id, "FAILED")
 
     def set_tags(self, tags: dict[str, str]) -> None:
         for key, value in tags.items():

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TypeVar
 
 from caiman.errors import SpecError
+from caiman.track.interrupts import guarded
 
 T = TypeVar("T")
 DEFAULT_DB = "mlflow.db"
@@ -74,14 +75,15 @@ def artifact_root() -> str | None:
 
 
 def retry_locked(fn: Callable[..., T], attempts: int = 30) -> Callable[..., T]:
-    """Retry a store call on sqlite's 'database is locked' (concurrent writers), with jittered backoff."""
+    """Retry a store call on sqlite's 'database is locked' (concurrent writers), with jittered backoff;
+    a stop signal during a call is held until it returns (caiman.track.interrupts)."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs) -> T:
         delay = 0.05
         for attempt in range(attempts):
             try:
-                return fn(*args, **kwargs)
+                return guarded(fn, *args, **kwargs)
             except Exception as exc:  # MlflowException wraps sqlalchemy's OperationalError
                 text = str(exc).lower()
                 transient = "database is locked" in text or "database table is locked" in text
