@@ -215,7 +215,7 @@ def test_full_disk_keeps_the_last_checkpoint_and_a_rerun_completes(tmp_path: Pat
                 driver.wait()
         assert driver.returncode == 1, out + err
         assert "2 runs: 2 failed" in out and "No space left on device" in err
-        from caiman.learn.trainer import load_checkpoint
+        from caiman.learn.loop import load_checkpoint
 
         for spec in specs.values():
             folder = run_checkpoint(disk, spec.hash).parent
@@ -277,7 +277,7 @@ def test_tracking_server_that_goes_away_and_comes_back(tmp_path: Path, monkeypat
 WRITER = """
 import sys, torch
 from pathlib import Path
-from caiman.learn.trainer import atomic_torch_save
+from caiman.learn.loop import atomic_torch_save
 path = Path(sys.argv[1])
 i = 0
 while True:
@@ -288,7 +288,7 @@ while True:
 
 
 def test_a_kill_during_a_checkpoint_write_leaves_the_previous_one_usable(tmp_path: Path) -> None:
-    from caiman.learn.trainer import load_checkpoint
+    from caiman.learn.loop import load_checkpoint
 
     path = tmp_path / "checkpoint.pt"
     rng = random.Random(0)

@@ -64,7 +64,8 @@ def test_the_same_spec_in_a_second_experiment_trains_afresh(cli, store: Path) ->
 def test_a_checkpoint_of_another_run_is_refused(store: Path) -> None:
     """A checkpoint carries its owner's run id; a trainer for another run does not adopt it, and a
     checkpoint without an owner (older layout) cannot resume past iterations the new run never logged."""
-    from caiman.learn.trainer import ResumeGapError, Trainer
+    from caiman.learn.loop import ResumeGapError
+    from caiman.learn.trainer import Trainer
     from caiman.track.run import RunTracker
 
     spec = resolve_single(Catalog([]), "single_object", "heuristics", 0, "smoke")

@@ -23,6 +23,38 @@ def test_eval_without_a_registered_policy_names_the_training_command(
     assert res.code == 2 and "no low-level spec; known: go2" in res.err
 
 
+def test_a_lowlevel_run_resumes_from_its_uploaded_checkpoint_on_another_machine(
+    cli, tmp_path, monkeypatch
+) -> None:
+    """The checkpoint uploaded to the MLflow run resumes it in an empty work folder (another machine),
+    as an HL run resumes, and the result is the run trained straight through."""
+    from caiman.track.query import metric_history
+    from caiman.track.store import client
+
+    def lowlevel_runs() -> list:
+        c = client()
+        return c.search_runs([c.get_experiment_by_name("lowlevel").experiment_id])
+
+    use_store(tmp_path, monkeypatch)
+    short = ("--profile", "smoke", "--set", "train.eval_episodes=0")
+    monkeypatch.setenv("CAIMAN_WORKDIR", str(tmp_path / "machine-a"))
+    assert cli("lowlevel", "train", *short, "--set", "train.iterations=2").code == 0
+    monkeypatch.setenv("CAIMAN_WORKDIR", str(tmp_path / "machine-b"))
+    res = cli("lowlevel", "train", *short, "--set", "train.iterations=4")
+    assert res.code == 0, res.err
+    assert f"resuming from the checkpoint in {tmp_path / 'machine-b'}" in res.out
+    (run,) = lowlevel_runs()
+    resumed = metric_history(run.info.run_id, "reward/total")
+    assert list(resumed["step"]) == [1, 2, 3, 4]
+
+    (tmp_path / "straight").mkdir()
+    use_store(tmp_path / "straight", monkeypatch)
+    monkeypatch.setenv("CAIMAN_WORKDIR", str(tmp_path / "machine-c"))
+    assert cli("lowlevel", "train", *short, "--set", "train.iterations=4").code == 0
+    (straight,) = lowlevel_runs()
+    assert list(metric_history(straight.info.run_id, "reward/total")["value"]) == list(resumed["value"])
+
+
 def test_train_registers_the_policy_and_eval_reads_it(cli, tmp_path: Path, monkeypatch) -> None:
     from mlflow.tracking import MlflowClient
 

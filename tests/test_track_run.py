@@ -95,7 +95,7 @@ def test_registering_twice_keeps_one_version(store, spec) -> None:
 
 
 def test_a_resume_elsewhere_takes_the_uploaded_checkpoint(store, spec, tmp_path: Path) -> None:
-    from caiman.orchestrate.execute import _fetch_checkpoint
+    from caiman.orchestrate.checkpoints import fetch_checkpoint
 
     tracker = RunTracker.open(spec)
     local = tmp_path / "here" / "checkpoint.pt"
@@ -105,8 +105,8 @@ def test_a_resume_elsewhere_takes_the_uploaded_checkpoint(store, spec, tmp_path:
     assert tracker.client.get_run(tracker.run_id).data.tags["caiman.checkpoint_iteration"] == "3"
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    _fetch_checkpoint(tracker, elsewhere)
+    fetch_checkpoint(tracker, elsewhere)
     assert (elsewhere / "checkpoint.pt").read_bytes() == b"state at iteration 3"
     empty = RunTracker.open(resolve_single(Catalog([]), "single_wall", "caiman", 0, "smoke"))
-    _fetch_checkpoint(empty, tmp_path / "none")  # nothing uploaded: start from scratch
+    fetch_checkpoint(empty, tmp_path / "none")  # nothing uploaded: start from scratch
     assert not (tmp_path / "none" / "checkpoint.pt").exists()

@@ -36,6 +36,7 @@ def lowlevel_train(
     (another profile than default: lowlevel-ROBOT-PROFILE, which a Go2 run never picks up)."""
     from caiman.lowlevel.train import MlflowLowLevelSink, default_workdir, train_lowlevel
     from caiman.lowlevel_catalog import load_lowlevel
+    from caiman.orchestrate.checkpoints import CHECKPOINT, intact_checkpoint
     from caiman.track.store import check_reachable
 
     spec = load_lowlevel(robot, profile, parse_set_args(set_ or []))
@@ -52,7 +53,12 @@ def lowlevel_train(
             typer.echo(f"{it}/{spec.train.iterations}  {body}  [{_fmt_s(time.time() - started)}]")
 
     try:
-        result = train_lowlevel(spec, default_workdir(spec), sink=sink, progress=progress, nthread=threads)
+        workdir = default_workdir(spec)
+        workdir.mkdir(parents=True, exist_ok=True)
+        intact_checkpoint(sink, workdir)  # another machine, or a damaged file: the uploaded copy
+        if (workdir / CHECKPOINT).exists():
+            typer.echo(f"resuming from the checkpoint in {workdir}")
+        result = train_lowlevel(spec, workdir, sink=sink, progress=progress, nthread=threads)
     except KeyboardInterrupt:
         sink.fail("interrupted")
         raise

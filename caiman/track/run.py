@@ -66,13 +66,56 @@ def find_run(experiment_id: str, spec_hash: str):
     return runs[0] if runs else None
 
 
-class RunTracker:
+class RunWriter:
+    """A MetricSink on one MLflow run (`run_id`): metric rows closed by progress markers, the latest
+    checkpoint under `checkpoints/`, and the FAILED mark. RunTracker (HL runs) and the low level's
+    MlflowLowLevelSink both write through it."""
+
+    def __init__(self, run_id: str):
+        self.run_id = run_id
+        self.client = client()
+
+    def last_step(self) -> int:
+        run = retry_locked(self.client.get_run)(self.run_id)
+        return int(run.data.metrics.get(PROGRESS_KEY, -1))
+
+    def log_metrics(self, rows: list[tuple[int, dict[str, float]]]) -> None:
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        batch: list = []
+        for step, row in rows:
+            # Batches hold whole rows, each closed by its progress marker: a crash between two
+            # batches leaves complete rows only, so a resume (which relogs the rows after the last
+            # marker) repeats no step of any metric.
+            metrics = [Metric(key, float(value), now, step) for key, value in row.items()]
+            metrics.append(Metric(PROGRESS_KEY, float(step), now, step))
+            if batch and len(batch) + len(metrics) > MAX_BATCH_METRICS:
+                retry_locked(self.client.log_batch)(self.run_id, metrics=batch)
+                batch = []
+            batch.extend(metrics)
+            while len(batch) > MAX_BATCH_METRICS:  # one row wider than a batch: split it, marker last
+                retry_locked(self.client.log_batch)(self.run_id, metrics=batch[:MAX_BATCH_METRICS])
+                batch = batch[MAX_BATCH_METRICS:]
+        if batch:
+            retry_locked(self.client.log_batch)(self.run_id, metrics=batch)
+
+    def log_checkpoint(self, path: Path, iteration: int) -> None:
+        retry_locked(self.client.log_artifact)(self.run_id, str(path), "checkpoints")
+        retry_locked(self.client.set_tag)(self.run_id, "caiman.checkpoint_iteration", str(iteration))
+
+    def fail(self, reason: str) -> None:
+        with held():  # a stop signal between the two would leave the run RUNNING with its error tag
+            retry_locked(self.client.set_tag)(self.run_id, "caiman.error", reason[:5000])
+            retry_locked(self.client.set_terminated)(self.run_id, "FAILED")
+
+
+class RunTracker(RunWriter):
     """MetricSink writing one RunSpec's results to its MLflow run."""
 
     def __init__(self, spec: RunSpec, run_id: str):
+        super().__init__(run_id)
         self.spec = spec
-        self.run_id = run_id
-        self.client = client()
 
     @classmethod
     def open(cls, spec: RunSpec, experiment_id: str | None = None, existing: Any = _LOOK_UP) -> RunTracker:
@@ -104,37 +147,6 @@ class RunTracker:
             path.write_text(json.dumps(self.spec.model_dump(mode="json"), indent=2, sort_keys=True))
             retry_locked(self.client.log_artifact)(self.run_id, str(path))
 
-    # ------------------------------------------------------------------ MetricSink
-
-    def last_step(self) -> int:
-        run = retry_locked(self.client.get_run)(self.run_id)
-        return int(run.data.metrics.get(PROGRESS_KEY, -1))
-
-    def log_metrics(self, rows: list[tuple[int, dict[str, float]]]) -> None:
-        from mlflow.entities import Metric
-
-        now = int(time.time() * 1000)
-        batch: list = []
-        for step, row in rows:
-            # Batches hold whole rows, each closed by its progress marker: a crash between two
-            # batches leaves complete rows only, so a resume (which relogs the rows after the last
-            # marker) repeats no step of any metric.
-            metrics = [Metric(key, float(value), now, step) for key, value in row.items()]
-            metrics.append(Metric(PROGRESS_KEY, float(step), now, step))
-            if batch and len(batch) + len(metrics) > MAX_BATCH_METRICS:
-                retry_locked(self.client.log_batch)(self.run_id, metrics=batch)
-                batch = []
-            batch.extend(metrics)
-            while len(batch) > MAX_BATCH_METRICS:  # one row wider than a batch: split it, marker last
-                retry_locked(self.client.log_batch)(self.run_id, metrics=batch[:MAX_BATCH_METRICS])
-                batch = batch[MAX_BATCH_METRICS:]
-        if batch:
-            retry_locked(self.client.log_batch)(self.run_id, metrics=batch)
-
-    def log_checkpoint(self, path: Path, iteration: int) -> None:
-        retry_locked(self.client.log_artifact)(self.run_id, str(path), "checkpoints")
-        retry_locked(self.client.set_tag)(self.run_id, "caiman.checkpoint_iteration", str(iteration))
-
     # ------------------------------------------------------------------ files
 
     def log_artifact(self, path: Path, folder: str) -> None:
@@ -161,11 +173,6 @@ class RunTracker:
 
                 register_residual(self.client, self.run_id, self.spec)
         retry_locked(self.client.set_terminated)(self.run_id, "FINISHED")
-
-    def fail(self, reason: str) -> None:
-        with held():  # a stop signal between the two would leave the run RUNNING with its error tag
-            retry_locked(self.client.set_tag)(self.run_id, "caiman.error", reason[:5000])
-            retry_locked(self.client.set_terminated)(self.run_id, "FAILED")
 
     def set_tags(self, tags: dict[str, str]) -> None:
         for key, value in tags.items():
