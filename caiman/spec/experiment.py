@@ -1,0 +1,78 @@
+"""ExperimentSpec: groups of tasks x methods x seeds, and profiles over them."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import Field, field_validator, model_validator
+
+from caiman.spec.base import PositiveInt, Strict
+
+# --------------------------------------------------------------------------- experiment
+
+
+class ProfileSpec(Strict):
+    """A named budget applied on top of an experiment (paper, smoke, ...)."""
+
+    description: str = ""
+    seeds: list[int] | None = Field(default=None, description="replaces the experiment's seeds")
+    iterations: int | dict[str, PositiveInt] | None = Field(
+        default=None, description="iterations for every task, or per task name (-)"
+    )
+    set: dict[str, Any] = Field(
+        default_factory=dict, description="dotted overrides: task.*, method.*, train.*"
+    )
+
+    @field_validator("iterations")
+    @classmethod
+    def _positive(cls, value: int | dict | None) -> int | dict | None:
+        if isinstance(value, int) and value <= 0:
+            raise ValueError("must be > 0")
+        return value
+
+
+class GroupSpec(Strict):
+    """Tasks x methods run with the experiment's seeds."""
+
+    tasks: list[str] = Field(min_length=1, description="task names of the catalog")
+    methods: list[str] = Field(min_length=1, description="method names of the catalog")
+    variant: str | None = Field(default=None, description="label of the runs (default: the method name)")
+    residual_from: str | None = Field(
+        default=None, description="initialise the residual from the registered model of this task"
+    )
+    residual_run_in: str | None = Field(
+        default=None,
+        description="pin the residual to the version registered by this experiment's run of "
+        "residual_from with the same method, seed and profile (default: the newest version)",
+    )
+    set: dict[str, Any] = Field(default_factory=dict, description="dotted overrides for this group")
+
+    @model_validator(mode="after")
+    def _pin_needs_source(self) -> GroupSpec:
+        if self.residual_run_in is not None and self.residual_from is None:
+            raise ValueError("residual_run_in needs residual_from")
+        return self
+
+
+class ExperimentSpec(Strict):
+    """A sweep: groups of (task, method) x seeds, per-task iteration counts, profiles."""
+
+    name: str = Field(description="experiment name (the YAML file's stem)")
+    description: str = Field(default="", description="one line for listings and the MLflow experiment")
+    seeds: list[int] = Field(min_length=1, description="the seeds every group runs, distinct")
+    groups: list[GroupSpec] = Field(min_length=1, description="tasks x methods, with their overrides")
+    iterations: dict[str, PositiveInt] = Field(
+        default_factory=dict, description="PPO iterations per task (-)"
+    )
+    set: dict[str, Any] = Field(default_factory=dict, description="dotted overrides for every run")
+    profiles: dict[str, ProfileSpec] = Field(
+        default_factory=dict, description="per-experiment additions to the registry's profiles"
+    )
+    default_profile: str = Field(default="paper", description="the profile used when none is given")
+
+    @field_validator("seeds")
+    @classmethod
+    def _distinct(cls, seeds: list[int]) -> list[int]:
+        if len(set(seeds)) != len(seeds):
+            raise ValueError("seeds must be distinct")
+        return seeds
