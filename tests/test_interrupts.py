@@ -5,7 +5,7 @@ together hung in 10 of 12 trials."""
 
 from __future__ import annotations
 
-import select
+import queue
 import signal
 import subprocess
 import sys
@@ -18,7 +18,7 @@ import pytest
 from caiman.track.interrupts import guarded, held, interrupt
 
 WRITER = """
-import signal, time
+import signal, sys, time
 from mlflow.entities import Metric
 from caiman.track.interrupts import interrupt
 from caiman.track.store import client, ensure_experiment, retry_locked
@@ -27,6 +27,7 @@ c = client()
 for stop in range(2):  # two stops per writer: one process start-up serves both
     run = retry_locked(c.create_run)(ensure_experiment("writers")).info.run_id
     print("ready", flush=True)
+    sys.stdin.readline()  # both writers start their loops together: neither starves the other's start-up
     try:
         i = 0
         while True:
@@ -82,9 +83,23 @@ def test_store_calls_on_other_threads_do_not_hold_interrupts() -> None:
     assert guarded(lambda: 2) == 2
 
 
-def _line(proc: subprocess.Popen, timeout: float) -> str:
-    ready, _, _ = select.select([proc.stdout], [], [], timeout)
-    return proc.stdout.readline().strip() if ready else "(nothing)"
+class _Lines:
+    """A process's stdout lines as they come, with a timeout (select() on the pipe would miss a line
+    already in the reader's buffer, as when "marked" and "ready" arrive in one read)."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.queue: queue.Queue[str] = queue.Queue()
+        threading.Thread(target=self._read, args=(proc,), daemon=True).start()
+
+    def _read(self, proc: subprocess.Popen) -> None:
+        for line in proc.stdout:
+            self.queue.put(line.strip())
+
+    def next(self, timeout: float) -> str:
+        try:
+            return self.queue.get(timeout=timeout)
+        except queue.Empty:
+            return "(nothing)"
 
 
 def test_two_writers_stopped_together_mark_their_runs_at_once(tmp_path: Path, monkeypatch) -> None:
@@ -95,23 +110,34 @@ def test_two_writers_stopped_together_mark_their_runs_at_once(tmp_path: Path, mo
     client()  # create the tables once, before the writers race
     writers = [
         subprocess.Popen(
-            [sys.executable, "-c", WRITER], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            [sys.executable, "-c", WRITER],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         for _ in range(2)
     ]
+    lines = [_Lines(w) for w in writers]
     try:
         for delay in (0.3, 0.7):  # stopped at two moments of their write loops
-            assert [_line(w, 120) for w in writers] == ["ready", "ready"]
+            assert [out.next(120) for out in lines] == ["ready", "ready"]
+            for w in writers:
+                w.stdin.write("go\n")
+                w.stdin.flush()
             time.sleep(delay)
             for w in writers:
                 w.send_signal(signal.SIGTERM)
             # a write lock left held costs 20 s per attempt; a clean stop takes well under a second
-            assert [_line(w, 10) for w in writers] == ["marked", "marked"], delay
-        outs = [w.communicate(timeout=30) for w in writers]
+            assert [out.next(10) for out in lines] == ["marked", "marked"], delay
+        for w in writers:
+            w.stdin.close()
+            w.wait(timeout=30)
+        errs = [w.stderr.read() for w in writers]
     finally:
         for w in writers:
             if w.poll() is None:
                 w.kill()
-                w.communicate()
-    assert [w.returncode for w in writers] == [0, 0], outs
-    assert not any("locked" in err for _, err in outs), outs
+                w.wait()
+    assert [w.returncode for w in writers] == [0, 0], errs
+    assert not any("locked" in err for err in errs), errs
