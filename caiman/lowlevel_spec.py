@@ -28,6 +28,7 @@ from caiman.spec import (
     PPOSpec,
     Strict,
     check_divides,
+    check_range,
     memory_estimate,
     memory_problem,
     spec_hash,
@@ -54,23 +55,14 @@ REWARD_TERMS = (
 )
 
 
-def _check_range(value: tuple[float, float]) -> tuple[float, float]:
-    lo, hi = value
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise ValueError("bounds must be finite")
-    if lo > hi:
-        raise ValueError(f"lower bound {lo} exceeds upper bound {hi}")
-    return value
-
-
 def _check_optional_range(value: tuple[float, float] | None) -> tuple[float, float] | None:
-    return value if value is None else _check_range(value)
+    return value if value is None else check_range(value)
 
 
 def _check_positive_range(value: tuple[float, float] | None) -> tuple[float, float] | None:
     if value is None:
         return value
-    _check_range(value)
+    check_range(value)
     if value[0] <= 0:
         raise ValueError("bounds must be > 0")
     return value
@@ -130,7 +122,7 @@ class CommandSpec(Strict):
         default=0.2, description="a draw with |(vx, vy)| below this has its (vx, vy) set to 0 (m/s)"
     )
 
-    _ranges = field_validator("vx", "vy", "wz")(_check_range)
+    _ranges = field_validator("vx", "vy", "wz")(check_range)
     _resample = field_validator("resample_s")(_check_positive_range)
 
 

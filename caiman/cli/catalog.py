@@ -7,11 +7,9 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from caiman.cli.common import State, console
+from caiman.cli.common import State, console, selected_specs
 from caiman.cli.options import MethodOpt, ProfileOpt, SeedOpt, SetOpt, TaskOpt
 from caiman.errors import SpecError
-from caiman.orchestrate.expand import expand, select
-from caiman.overrides import parse_set_args
 
 
 def list_cmd() -> None:
@@ -37,9 +35,7 @@ def show(
     seed: SeedOpt = None,
 ) -> None:
     """The expanded run table of an experiment: task, method, seed, iterations, num_envs, hash."""
-    runs = select(
-        expand(State.catalog(), experiment, profile, parse_set_args(set_ or [])), task, method, seed
-    )
+    runs = selected_specs(experiment, profile, set_, task, method, seed)
     table = Table(title=f"{runs[0].experiment} (profile {runs[0].profile}): {len(runs)} runs")
     for col in ("#", "task", "method", "seed", "iterations", "num_envs", "hash"):
         table.add_column(col, justify="right" if col in ("#", "seed", "iterations", "num_envs") else "left")

@@ -37,3 +37,13 @@ def _int_list(text: str, flag: str) -> list[int]:
     if not values or min(values) <= 0:
         raise SpecError(flag, f"expected comma-separated positive integers, got {text!r}")
     return values
+
+
+def selected_specs(experiment, profile, set_, task, method, seed) -> list:
+    """The RunSpecs of `experiment` under `profile` and the --set overrides, narrowed by --task/--method/--seed."""
+    from caiman.orchestrate.expand import expand, select
+    from caiman.overrides import parse_set_args
+
+    return select(
+        expand(State.catalog(), experiment, profile, parse_set_args(set_ or [])), task, method, seed
+    )

@@ -9,10 +9,9 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from caiman.cli.common import State, _fmt_s, console
+from caiman.cli.common import State, _fmt_s, console, selected_specs
 from caiman.cli.options import MethodOpt, ProfileOpt, SeedOpt, SetOpt, TaskOpt
 from caiman.errors import SpecError
-from caiman.orchestrate.expand import expand, select
 from caiman.overrides import parse_set_args
 from caiman.track.interrupts import interrupt
 
@@ -94,9 +93,7 @@ def sweep(
 
     if executor not in ("local", "ray"):
         raise SpecError("--executor", f"unknown executor {executor!r}; allowed: local, ray")
-    specs = select(
-        expand(State.catalog(), experiment, profile, parse_set_args(set_ or [])), task, method, seed
-    )
+    specs = selected_specs(experiment, profile, set_, task, method, seed)
     check_reachable()
     check_workdir()
     # created here, from the catalog this command sees (--registry too), with the YAML's description
@@ -149,9 +146,7 @@ def status(
     from caiman.track.query import experiment_runs, missing_history
     from caiman.track.store import check_reachable, store_line
 
-    specs = select(
-        expand(State.catalog(), experiment, profile, parse_set_args(set_ or [])), task, method, seed
-    )
+    specs = selected_specs(experiment, profile, set_, task, method, seed)
     check_reachable()
     typer.echo(store_line(), err=True)
     frame = experiment_runs(specs[0].experiment)

@@ -129,7 +129,6 @@ class _Step:
     """One HL step, from `_env_step` to `_record`."""
 
     state: torch.Tensor
-    obs: Any
     dones: torch.Tensor
     extras: dict
     command: torch.Tensor
@@ -295,7 +294,7 @@ class Trainer(OnPolicyLoop):
             self._cai_s += time.perf_counter() - tc
         ctx = StepContext(extras["success"], rated, prev_rated, extras["next_state"], cai)
         rewards, terms = self.rewards(ctx)
-        return obs, rewards, dones, extras, _Step(state, obs, dones, extras, command, rewards, terms, cai)
+        return obs, rewards, dones, extras, _Step(state, dones, extras, command, rewards, terms, cai)
 
     def _record(self, step: _Step, sums: dict[str, float]) -> None:
         extras = step.extras

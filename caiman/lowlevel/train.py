@@ -51,9 +51,6 @@ HASH_TAG = "caiman.lowlevel.hash"
 DEFAULT_EXPERIMENT = "lowlevel"
 
 
-LowLevelSink = MetricSink  # where a low-level run's results go (MlflowLowLevelSink)
-
-
 @dataclass
 class LowLevelResult:
     iterations: int
@@ -83,7 +80,7 @@ class LowLevelTrainer(OnPolicyLoop):
         self,
         spec: LowLevelSpec,
         workdir: str | Path,
-        sink: LowLevelSink | None = None,
+        sink: MetricSink | None = None,
         progress: Callable[[int, dict[str, float]], None] | None = None,
         nthread: int | None = None,
     ):
@@ -200,7 +197,7 @@ def default_workdir(spec: LowLevelSpec) -> Path:
 def train_lowlevel(
     spec: LowLevelSpec,
     workdir: str | Path,
-    sink: LowLevelSink | None = None,
+    sink: MetricSink | None = None,
     progress: Callable[[int, dict[str, float]], None] | None = None,
     nthread: int | None = None,
 ) -> LowLevelResult:

@@ -23,6 +23,7 @@ from caiman.spec.base import (  # noqa: F401
     PositiveInt,
     Range,
     Strict,
+    check_range,
     reject_bool_numbers,
 )
 from caiman.spec.experiment import (  # noqa: F401

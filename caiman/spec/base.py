@@ -101,7 +101,7 @@ class Strict(BaseModel):
     _no_bool_numbers = model_validator(mode="before")(reject_bool_numbers)
 
 
-def _check_range(value: tuple[float, float]) -> tuple[float, float]:
+def check_range(value: tuple[float, float]) -> tuple[float, float]:
     lo, hi = value
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise ValueError("bounds must be finite")

@@ -6,7 +6,7 @@ from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from caiman.spec.base import PositiveFloat, Range, Strict, _check_range
+from caiman.spec.base import PositiveFloat, Range, Strict, check_range
 
 # --------------------------------------------------------------------------- task
 
@@ -18,7 +18,7 @@ class PoseRange(Strict):
     y: Range = Field(description="y range in the world frame (m)")
     yaw: Range = Field(default=(0.0, 0.0), description="yaw range (rad)")
 
-    _ranges = field_validator("x", "y", "yaw")(_check_range)
+    _ranges = field_validator("x", "y", "yaw")(check_range)
 
 
 class ObjectSpec(Strict):
@@ -74,7 +74,7 @@ class AreaTarget(Strict):
     x: Range = Field(description="x range of the target (m)")
     y: Range = Field(description="y range of the target (m)")
 
-    _ranges = field_validator("x", "y")(_check_range)
+    _ranges = field_validator("x", "y")(check_range)
 
 
 class RandomizationSpec(Strict):
@@ -90,7 +90,7 @@ class RandomizationSpec(Strict):
     def _nonnegative(cls, value: tuple[float, float] | None) -> tuple[float, float] | None:
         if value is None:
             return value
-        _check_range(value)
+        check_range(value)
         if value[0] < 0:
             raise ValueError("bounds must be >= 0")
         return value
@@ -102,7 +102,7 @@ class ArenaSpec(Strict):
     x: Range = Field(description="x range the object's centre may take (m)")
     y: Range = Field(description="y range the object's centre may take (m)")
 
-    _ranges = field_validator("x", "y")(_check_range)
+    _ranges = field_validator("x", "y")(check_range)
 
 
 class CommandLimits(Strict):
