@@ -1,7 +1,7 @@
 """The catalog of tasks, methods, profiles and experiments: YAML files found on a search path.
 
-User folders (`--registry DIR`, `CAIMAN_REGISTRY`, `os.pathsep`-separated) are searched before the
-built-in catalog. A folder holds `tasks/`, `methods/`, `profiles/` and `experiments/`; the built-in
+User folders (`--catalog DIR`, `CAIMAN_CATALOG`, `os.pathsep`-separated; `--registry` and
+`CAIMAN_REGISTRY` are their old names and still work) are searched before the built-in catalog. A folder holds `tasks/`, `methods/`, `profiles/` and `experiments/`; the built-in
 catalog keeps the first three under `registry/` and experiments under `experiments/`.
 """
 
@@ -122,13 +122,15 @@ class Catalog:
     @classmethod
     def from_env(cls, extra: list[Path] | None = None) -> Catalog:
         dirs = list(extra or [])
-        env = os.environ.get("CAIMAN_REGISTRY", "")
-        dirs += [Path(p) for p in env.split(os.pathsep) if p]
+        from_env: dict[Path, str] = {}
+        for var in ("CAIMAN_CATALOG", "CAIMAN_REGISTRY"):
+            for p in os.environ.get(var, "").split(os.pathsep):
+                if p:
+                    from_env.setdefault(Path(p), var)
+        dirs += [d for d in from_env if d not in dirs]
         for d in dirs:
             if not d.is_dir():
-                raise SpecError(
-                    "--registry" if d in (extra or []) else "CAIMAN_REGISTRY", f"not a folder: {d}"
-                )
+                raise SpecError("--catalog" if d in (extra or []) else from_env[d], f"not a folder: {d}")
         return cls(dirs)
 
     def folders(self, kind: str) -> list[Path]:

@@ -50,7 +50,8 @@ def parse(text: str) -> list[Fault]:
 
 
 def inject(run: Any, iteration: int, env: Any) -> None:
-    """Fire the faults due at `iteration` of `run` (a RunSpec; called by the trainer each iteration)."""
+    """Fire the faults due at `iteration` of `run` (a RunSpec or a LowLevelSpec: anything with a
+    `hash`; called by the HL and the LL trainers each iteration)."""
     text = os.environ.get("CAIMAN_FAULT")
     if not text:
         return

@@ -1,6 +1,6 @@
 """Loading a LowLevelSpec from `registry/lowlevel/<robot>.yaml`: a profile, then dotted overrides.
 
-The spec models live in caiman.lowlevel_spec (importable by the simulator); this module reads the
+The spec models live in caiman.spec.lowlevel (importable by the simulator); this module reads the
 built-in files through caiman.catalog, so it sits on the catalog's layer.
 """
 
@@ -14,7 +14,7 @@ from pydantic import ValidationError
 
 from caiman.catalog import builtin_roots, load_yaml
 from caiman.errors import SpecError, from_validation_error
-from caiman.lowlevel_spec import LowLevelProfile, LowLevelSpec
+from caiman.spec.lowlevel import LowLevelProfile, LowLevelSpec
 
 
 def lowlevel_dir() -> Path:

@@ -14,7 +14,7 @@ import numpy as np
 from caiman.errors import SpecError
 
 if TYPE_CHECKING:
-    from caiman.sim.go2_policy import Go2Policy
+    from caiman.sim.lowlevel.go2_policy import Go2Policy
 
 SUCCESS_KEY = "eval/success_rate"
 PROGRESS_KEY = "progress/iteration"

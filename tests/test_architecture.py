@@ -132,9 +132,9 @@ def _loads(code: str) -> set[str]:
 
 
 def test_the_specs_and_the_go2_model_import_without_torch() -> None:
-    assert "torch" not in _loads("import caiman.spec, caiman.sim.go2")
-    assert not _loads("import caiman.spec, caiman.lowlevel_spec, caiman.catalog")
+    assert "torch" not in _loads("import caiman.spec, caiman.sim.robots.go2")
+    assert not _loads("import caiman.spec, caiman.spec.lowlevel, caiman.catalog")
 
 
 def test_tracking_imports_neither_torch_nor_the_simulator() -> None:
-    assert not {"torch", "mujoco", "rsl_rl"} & _loads("import caiman.track.run, caiman.track.registry")
+    assert not {"torch", "mujoco", "rsl_rl"} & _loads("import caiman.track.run, caiman.track.models")

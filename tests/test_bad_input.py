@@ -232,7 +232,7 @@ def _user_catalog(root: Path, task_text: str | None = None, experiment: str | No
     (root / "catalog" / "experiments" / "exp.yaml").write_text(
         experiment or "seeds: [0]\ngroups:\n  - {tasks: [mine], methods: [caiman]}\n"
     )
-    return ["--registry", str(root / "catalog")]
+    return ["--catalog", str(root / "catalog")]
 
 
 def _one_line_error(res, needles: list[str]) -> str:

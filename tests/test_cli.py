@@ -60,17 +60,17 @@ def test_user_registry_adds_and_shadows(cli, user_registry: Path, monkeypatch) -
             "groups": [{"tasks": ["near_target"], "methods": ["caiman"]}],
         },
     )
-    res = cli("--registry", str(user_registry), "show", "mine")
+    res = cli("--catalog", str(user_registry), "show", "mine")
     assert res.code == 0, res.err
     assert "near_target" in res.out
-    monkeypatch.setenv("CAIMAN_REGISTRY", str(user_registry))
+    monkeypatch.setenv("CAIMAN_CATALOG", str(user_registry))
     res = cli("list")
     assert "near_target" in res.out and "mine" in res.out
     # a path to an experiment YAML works too
     res = cli("show", str(user_registry / "experiments" / "mine.yaml"))
     assert res.code == 0 and "near_target" in res.out
     # a user task named like a built-in one shadows it, in built-in experiments too
-    monkeypatch.delenv("CAIMAN_REGISTRY")
+    monkeypatch.delenv("CAIMAN_CATALOG")
     builtin = _hashes(cli("show", "paper-fig4", "--task", "single_object", "--profile", "smoke"))
     _write(
         user_registry / "tasks" / "single_object.yaml",
@@ -78,7 +78,7 @@ def test_user_registry_adds_and_shadows(cli, user_registry: Path, monkeypatch) -
     )
     shadowed = _hashes(
         cli(
-            "--registry",
+            "--catalog",
             str(user_registry),
             "show",
             "paper-fig4",
@@ -89,7 +89,12 @@ def test_user_registry_adds_and_shadows(cli, user_registry: Path, monkeypatch) -
         )
     )
     assert len(builtin) == len(shadowed) == 6 and not set(builtin) & set(shadowed)
-    listed = cli("--registry", str(user_registry), "list").out.splitlines()
+    listed = cli("--catalog", str(user_registry), "list").out.splitlines()
+    # the old names of the option and the variable still work
+    assert cli("--registry", str(user_registry), "list").out.splitlines() == listed
+    monkeypatch.setenv("CAIMAN_REGISTRY", str(user_registry))
+    assert cli("list").out.splitlines() == listed
+    monkeypatch.delenv("CAIMAN_REGISTRY")
     assert [line.split()[1:] for line in listed if line.split()[:2] == ["task", "single_object"]] == [
         ["single_object", "mine,", "shadowing"]
     ]
@@ -245,7 +250,7 @@ def test_bad_input_is_one_line_exit_2(
     _materialise(user_registry, files)
     monkeypatch.chdir(user_registry)
     before = sorted(p.name for p in user_registry.rglob("*"))
-    res = cli("--registry", str(user_registry), *args)
+    res = cli("--catalog", str(user_registry), *args)
     assert res.code == 2, (res.out, res.err)
     lines = res.err.strip().splitlines()
     assert len(lines) == 1, res.err
@@ -258,7 +263,7 @@ def test_bad_input_is_one_line_exit_2(
 def test_errors_have_no_traceback_in_a_real_process(user_registry: Path) -> None:
     (user_registry / "tasks" / "broken.yaml").write_text("object: [1, 2\n")
     exe = Path(sys.executable).with_name("caiman")
-    env = {**os.environ, "CAIMAN_REGISTRY": str(user_registry)}
+    env = {**os.environ, "CAIMAN_CATALOG": str(user_registry)}
     for args in (["show", "nope"], ["show", "smoke", "--set", "train.num_envs=0"], ["list"]):
         res = subprocess.run([str(exe), *args], capture_output=True, text=True, env=env)
         assert res.returncode == 2, res
@@ -272,7 +277,7 @@ def test_yaml_is_loaded_safely(cli, user_registry: Path, tmp_path: Path) -> None
         f"object: !!python/object/apply:os.system ['touch {marker}']\n"
     )
     _write(user_registry / "exp.yaml", {"seeds": [0], "groups": [{"tasks": ["evil"], "methods": ["caiman"]}]})
-    res = cli("--registry", str(user_registry), "show", str(user_registry / "exp.yaml"))
+    res = cli("--catalog", str(user_registry), "show", str(user_registry / "exp.yaml"))
     assert res.code == 2 and "evil.yaml" in res.err and "malformed YAML" in res.err
     assert not marker.exists()
     res = cli("show", "smoke", "--set", f"train.num_envs=!!python/object/apply:os.system ['touch {marker}']")

@@ -42,7 +42,7 @@ def _setup(tmp_path: Path, monkeypatch, iterations: int, eval_interval: int = 3,
         use_store(tmp_path, monkeypatch)
     registry = write_experiment(tmp_path / "catalog", "faults", GROUPS)
     sets = [f"train.iterations={iterations}", f"train.eval_interval={eval_interval}"]
-    cmd = caiman_cmd("--registry", str(registry), "sweep", "faults", "--no-gifs", "--workers", "2")
+    cmd = caiman_cmd("--catalog", str(registry), "sweep", "faults", "--no-gifs", "--workers", "2")
     for item in sets:
         cmd += ["--set", item]
     specs = expand(Catalog([registry]), "faults", None, dict(s.split("=") for s in sets))

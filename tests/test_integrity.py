@@ -45,7 +45,7 @@ def test_the_same_spec_in_a_second_experiment_trains_afresh(cli, store: Path) ->
     registry = write_experiment(
         store / "cat", "again", [{"tasks": ["single_object"], "methods": ["heuristics"]}]
     )
-    second = cli("--registry", str(registry), "sweep", "again", "--no-gifs")
+    second = cli("--catalog", str(registry), "sweep", "again", "--no-gifs")
     assert second.code == 0, second.out + second.err
     (adhoc,), (again,) = _runs("adhoc"), _runs("again")
     assert adhoc.data.tags["caiman.hash"] == again.data.tags["caiman.hash"]
@@ -98,10 +98,10 @@ def test_status_and_report_flag_a_hollow_finished_run(cli, store: Path) -> None:
     tracker = RunTracker.open(spec)
     tracker.log_metrics([(4, {"reward/total": 0.0}), (5, {}), (6, {"eval/success_rate": 0.0})])
     tracker.client.set_terminated(tracker.run_id, "FINISHED")
-    status = cli("--registry", str(registry), "status", "hollow")
+    status = cli("--catalog", str(registry), "status", "hollow")
     assert status.code == 0, status.out + status.err
     assert "INCOMPLETE" in status.out and "evaluations 1/3, iterations logged 3/7" in status.out
-    report = cli("--registry", str(registry), "report", "hollow", "--out", str(store / "rep"))
+    report = cli("--catalog", str(registry), "report", "hollow", "--out", str(store / "rep"))
     assert report.code == 0, report.out + report.err
     assert "0/1 runs finished" in report.out and "history is short" in report.out
 
@@ -152,10 +152,10 @@ def test_an_unwritable_workdir_is_one_line_and_leaves_no_run(
 
 
 def test_report_honours_the_registry_flag(cli, store: Path) -> None:
-    """`caiman --registry DIR report EXP` finds EXP in DIR (before: "unknown experiment")."""
+    """`caiman --catalog DIR report EXP` finds EXP in DIR (before: "unknown experiment")."""
     registry = write_experiment(
         store / "cat", "mine", [{"tasks": ["single_object"], "methods": ["heuristics"]}]
     )
-    res = cli("--registry", str(registry), "report", "mine", "--out", str(store / "rep"))
+    res = cli("--catalog", str(registry), "report", "mine", "--out", str(store / "rep"))
     assert res.code == 0, res.out + res.err
     assert "mine [smoke]: 0/1 runs finished" in res.out

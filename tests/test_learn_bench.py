@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from caiman.learn.bench import PHASES, bench_cai, bench_train
+from caiman.bench.train import PHASES, bench_cai, bench_train
 
 SMALL_EVAL = {"train.eval_episodes": 16, "train.eval_num_envs": 16, "train.dynamics.warmup_transitions": 256}
 

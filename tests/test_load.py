@@ -20,7 +20,7 @@ def test_sixteen_runs_four_workers_lose_nothing(tmp_path: Path, monkeypatch) -> 
     use_store(tmp_path, monkeypatch)
     registry = write_experiment(tmp_path / "catalog", "load", [{"tasks": TASKS, "methods": METHODS}])
     cmd = caiman_cmd(
-        "--registry", str(registry), "sweep", "load", "--workers", "4", "--retries", "0", "--no-gifs",
+        "--catalog", str(registry), "sweep", "load", "--workers", "4", "--retries", "0", "--no-gifs",
         "--set", "train.iterations=6",
     )  # fmt: skip
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=1500)

@@ -16,10 +16,11 @@ from caiman.errors import SpecError
 from caiman.lowlevel.evaluate import evaluate_lowlevel
 from caiman.lowlevel.train import LowLevelTrainer, default_workdir, train_lowlevel
 from caiman.lowlevel_catalog import load_lowlevel, load_lowlevel_spec, lowlevel_path
-from caiman.lowlevel_spec import REWARD_TERMS, LowLevelSpec
-from caiman.sim import go2
-from caiman.sim import go2_velocity as llenv
-from caiman.sim.go2_velocity import CRITIC_DIM, OBS_LAYOUT, POLICY_DIM, Go2VelocityEnv
+from caiman.sim import go2_velocity_terms as llterms
+from caiman.sim.go2_velocity import Go2VelocityEnv
+from caiman.sim.go2_velocity_terms import CRITIC_DIM, OBS_LAYOUT, POLICY_DIM
+from caiman.sim.robots import go2
+from caiman.spec.lowlevel import REWARD_TERMS, LowLevelSpec
 
 from .tracking import use_store
 
@@ -54,7 +55,7 @@ def spec() -> LowLevelSpec:
 
 def tilt(qpos: np.ndarray) -> np.ndarray:
     """Angle between the base's z axis and vertical (rad), (N,)."""
-    return np.arccos(np.clip(llenv.quat_to_matrix(qpos[:, 3:7])[:, 2, 2], -1, 1))
+    return np.arccos(np.clip(llterms.quat_to_matrix(qpos[:, 3:7])[:, 2, 2], -1, 1))
 
 
 # --------------------------------------------------------------------------- spec
@@ -78,7 +79,7 @@ def test_shipped_spec_and_profile() -> None:
     # the identity leaves out iterations (a run can be extended) but not what changes the result
     assert load_lowlevel("go2", None, {"train.iterations": 7}).hash == s.hash
     assert load_lowlevel("go2", None, {"seed": 1}).hash != s.hash
-    assert tuple(llenv.REWARDS) == REWARD_TERMS
+    assert tuple(llterms.REWARDS) == REWARD_TERMS
     assert default_workdir(s).name == f"lowlevel-go2-{s.hash}"
 
 
@@ -338,7 +339,7 @@ def test_mlflow_sink_and_model_registry(tmp_path: Path, monkeypatch, spec: LowLe
     use_store(tmp_path, monkeypatch)
     from caiman.lowlevel.train import MlflowLowLevelSink
     from caiman.orchestrate.lowlevel_policy import load_lowlevel_policy
-    from caiman.track.registry import register_version, resolve_lowlevel
+    from caiman.track.models import register_version, resolve_lowlevel
     from caiman.track.store import client
 
     sink = MlflowLowLevelSink.open(spec)
@@ -405,7 +406,7 @@ def test_a_smoke_policy_never_becomes_the_go2_default(
     """The lookup of a Go2 HL run (no CAIMAN_LOWLEVEL_POLICY) finds the default-profile policy, though
     the smoke one was registered after it; the smoke one is there by its own name."""
     from caiman.orchestrate.lowlevel_policy import load_lowlevel_policy, pin_lowlevel_policy
-    from caiman.track.registry import resolve_lowlevel
+    from caiman.track.models import resolve_lowlevel
 
     use_store(two_profiles, monkeypatch, copy=False)
     monkeypatch.delenv("CAIMAN_LOWLEVEL_POLICY", raising=False)

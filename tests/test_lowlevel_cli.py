@@ -8,6 +8,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from caiman.faults import InjectedFault
+
 from .tracking import use_store
 
 
@@ -53,6 +55,52 @@ def test_a_lowlevel_run_resumes_from_its_uploaded_checkpoint_on_another_machine(
     assert cli("lowlevel", "train", *short, "--set", "train.iterations=4").code == 0
     (straight,) = lowlevel_runs()
     assert list(metric_history(straight.info.run_id, "reward/total")["value"]) == list(resumed["value"])
+
+
+def test_a_fault_fails_the_lowlevel_run_and_a_rerun_resumes_it(cli, tmp_path, monkeypatch) -> None:
+    """CAIMAN_FAULT reaches LL runs as it reaches HL runs: an exception inside training fails the
+    MLflow run with the error kept, and a rerun resumes it from its checkpoint to the run trained
+    straight through; a NaN fault resets the envs it hit as unstable."""
+    from caiman.track.query import metric_history
+    from caiman.track.store import client
+
+    def lowlevel_runs() -> list:
+        c = client()
+        return c.search_runs([c.get_experiment_by_name("lowlevel").experiment_id])
+
+    use_store(tmp_path, monkeypatch)
+    short = ("--profile", "smoke", "--set", "train.eval_episodes=0", "--set", "train.iterations=4")
+    short += ("--set", "train.checkpoint_interval=2")
+    monkeypatch.setenv("CAIMAN_WORKDIR", str(tmp_path / "work"))
+    monkeypatch.setenv("CAIMAN_FAULT", "raise@3")
+    monkeypatch.setenv("CAIMAN_FAULT_ONCE", str(tmp_path / "fired"))
+    with pytest.raises(InjectedFault, match="iteration 3"):  # the command exits 1 with its traceback
+        cli("lowlevel", "train", *short)
+    (run,) = lowlevel_runs()
+    assert run.info.status == "FAILED"
+    assert "InjectedFault: injected fault at iteration 3" in run.data.tags["caiman.error"]
+    second = cli("lowlevel", "train", *short)
+    assert second.code == 0, second.err
+    assert "resuming from the checkpoint" in second.out
+    (run,) = lowlevel_runs()
+    assert run.info.status == "FINISHED"
+    faulted = metric_history(run.info.run_id, "reward/total")
+
+    (tmp_path / "straight").mkdir()
+    use_store(tmp_path / "straight", monkeypatch)
+    monkeypatch.setenv("CAIMAN_WORKDIR", str(tmp_path / "straight-work"))
+    monkeypatch.delenv("CAIMAN_FAULT")
+    assert cli("lowlevel", "train", *short).code == 0
+    (straight,) = lowlevel_runs()
+    assert list(metric_history(straight.info.run_id, "reward/total")["value"]) == list(faulted["value"])
+
+    (tmp_path / "nan").mkdir()
+    use_store(tmp_path / "nan", monkeypatch)
+    monkeypatch.setenv("CAIMAN_WORKDIR", str(tmp_path / "nan-work"))
+    monkeypatch.setenv("CAIMAN_FAULT", "nan@2:3")  # after 2 iterations: logged at step 3, as in HL runs
+    assert cli("lowlevel", "train", *short).code == 0
+    (hit,) = lowlevel_runs()
+    assert list(metric_history(hit.info.run_id, "env/unstable_resets")["value"]) == [0.0, 0.0, 3.0, 0.0]
 
 
 def test_train_registers_the_policy_and_eval_reads_it(cli, tmp_path: Path, monkeypatch) -> None:
@@ -128,7 +176,7 @@ def test_train_registers_the_policy_and_eval_reads_it(cli, tmp_path: Path, monke
     from caiman.catalog import Catalog
     from caiman.orchestrate.lowlevel_policy import lowlevel_policy_for
     from caiman.sim import scene
-    from caiman.sim.env import make_lowlevel
+    from caiman.sim.lowlevel.factory import make_lowlevel
 
     monkeypatch.setenv("CAIMAN_LOWLEVEL_POLICY", str(rep / "policy.pt"))
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'gone' / 'mlflow.db'}")

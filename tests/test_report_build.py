@@ -266,7 +266,7 @@ def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path,
     """The committed first-reproduction exports were made with the axis-aligned box friction: with
     that override (hash-neutral) every run matches its spec and the tables come out byte-identical;
     under the current default physics none does (a new sweep retrains every run)."""
-    monkeypatch.delenv("CAIMAN_REGISTRY", raising=False)
+    monkeypatch.delenv("CAIMAN_CATALOG", raising=False)
     committed = REPO / "reports" / experiment
     legacy = {"task.object.ground_friction": "axis_aligned"}
     res = build_report(

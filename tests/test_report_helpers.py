@@ -60,10 +60,10 @@ def use_store(monkeypatch, folder: Path):
 
 
 def use_registry(monkeypatch, folder: Path) -> Path:
-    """A user catalog holding the `report-tiny` experiment, on CAIMAN_REGISTRY."""
+    """A user catalog holding the `report-tiny` experiment, on CAIMAN_CATALOG."""
     (folder / "experiments").mkdir(parents=True, exist_ok=True)
     (folder / "experiments" / "report-tiny.yaml").write_text(TINY_EXPERIMENT)
-    monkeypatch.setenv("CAIMAN_REGISTRY", str(folder))
+    monkeypatch.setenv("CAIMAN_CATALOG", str(folder))
     return folder
 
 

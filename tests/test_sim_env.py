@@ -9,6 +9,7 @@ from rsl_rl.env import VecEnv
 
 from caiman.catalog import Catalog
 from caiman.sim.env import PushEnv
+from caiman.sim.layout import POLICY, STATE
 
 N = 8
 
@@ -68,6 +69,44 @@ def test_vecenv_contract_and_observation_layout() -> None:
     assert np.allclose(extras["achieved_velocity"].numpy(), s[:, 6:9], atol=1e-6)
     dist = np.linalg.norm(s[:, 3:5] - task.target.xy, axis=1)
     assert np.allclose(extras["final_distance"].numpy(), dist, atol=1e-5)
+
+
+def test_named_layouts_read_the_fields_the_simulator_holds() -> None:
+    """caiman.sim.layout's names, which the learners and controllers read, pick the simulator's own
+    poses, velocities, target and previous command (the literal Table I positions are the test above)."""
+    task = Catalog().task("single_wall")
+    env = PushEnv(task, N, seed=3, nthread=1)
+    for cmd in actions(3, 4):
+        obs, _, _, extras = env.step(cmd)
+    p, s = obs["policy"].numpy().astype(np.float64), obs["state"].numpy().astype(np.float64)
+    obj, robot = env.object_pose(), env.lowlevel.pose()
+    lin, ang = env.lowlevel.velocity()
+    assert np.allclose(s[:, STATE.object_pose], obj, atol=1e-6) and np.allclose(
+        s[:, STATE.object_xy], obj[:, :2], atol=1e-6
+    )
+    assert np.allclose(s[:, STATE.object_yaw], obj[:, 2], atol=1e-6) and np.allclose(
+        s[:, STATE.robot_yaw], robot[:, 2], atol=1e-6
+    )
+    assert np.allclose(s[:, STATE.robot_xy], robot[:, :2], atol=1e-6)
+    assert np.allclose(s[:, STATE.robot_velocity], np.c_[lin[:, :2], ang[:, 2]], atol=1e-5)
+    assert np.allclose(s[:, STATE.velocities], np.c_[s[:, STATE.robot_velocity], s[:, STATE.object_velocity]])
+    assert np.allclose(p[:, POLICY.robot_pose], s[:, STATE.robot_pose]) and np.allclose(
+        p[:, POLICY.robot_xy], robot[:, :2], atol=1e-6
+    )
+    assert np.allclose(p[:, POLICY.robot_yaw], robot[:, 2], atol=1e-6)
+    assert np.allclose(p[:, POLICY.object_pose], obj, atol=1e-6) and np.allclose(
+        p[:, POLICY.object_xy], obj[:, :2], atol=1e-6
+    )
+    assert np.allclose(p[:, POLICY.robot_lin_vel], lin, atol=1e-5) and np.allclose(
+        p[:, POLICY.robot_ang_vel], ang, atol=1e-5
+    )
+    assert np.allclose(p[:, POLICY.target], env.target) and np.allclose(
+        p[:, POLICY.prev_command], env.prev_action
+    )
+    walls = p[:, POLICY.walls_start :].reshape(N, len(task.walls), POLICY.wall_width)
+    assert np.allclose(walls[0], [[w.x, w.y, w.yaw] for w in task.walls], atol=1e-6)
+    assert env.obs_dims["policy"] == POLICY.width(len(task.walls)) and env.obs_dims["state"] == STATE.width
+    assert np.allclose(extras["achieved_velocity"].numpy(), s[:, STATE.robot_velocity], atol=1e-6)
 
 
 def test_commands_are_clipped_and_nonfinite_ones_stop_the_robot(task) -> None:

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from caiman.sim import go2
+from caiman.sim.robots import go2
 
 
 @pytest.fixture(scope="module")

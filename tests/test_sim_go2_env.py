@@ -18,10 +18,13 @@ from caiman.errors import SpecError
 from caiman.lowlevel.train import train_lowlevel
 from caiman.lowlevel_catalog import load_lowlevel
 from caiman.orchestrate.lowlevel_policy import POLICY_ENV, load_lowlevel_policy, lowlevel_policy_for
-from caiman.sim import go2, scene
 from caiman.sim import go2_velocity as llenv
-from caiman.sim.env import PushEnv, make_lowlevel
-from caiman.sim.go2_lowlevel import Go2LowLevel
+from caiman.sim import go2_velocity_terms as llterms
+from caiman.sim import scene
+from caiman.sim.env import PushEnv
+from caiman.sim.lowlevel.factory import make_lowlevel
+from caiman.sim.lowlevel.go2 import Go2LowLevel
+from caiman.sim.robots import go2
 from caiman.spec import RandomizationSpec
 
 from .tracking import use_store
@@ -100,7 +103,7 @@ def test_go2_scene_of_every_task(name: str) -> None:
     # sensors: the planar scene's contacts, plus the Go2's own
     for s in (scene.SENSOR_ROBOT_OBJECT, scene.SENSOR_OBJECT_WALL, scene.SENSOR_ROBOT_OBJECT_FORCE):
         assert model.sensor(s).id >= 0
-    for s in (*llenv.FOOT_SENSORS, llenv.TRUNK_SENSOR):
+    for s in (*go2.FOOT_SENSORS, go2.TRUNK_SENSOR):
         assert model.sensor(s).id >= 0
     assert model.nsensordata == 1 + 1 + 3 + 5
 
@@ -314,7 +317,7 @@ def test_registered_policy_and_its_spec_are_used(tmp_path: Path, monkeypatch) ->
     ll = make_lowlevel(task, scene.build_model(task), lowlevel_policy_for(task))
     assert isinstance(ll, Go2LowLevel) and ll.source == "lowlevel-go2 version 1"
     assert ll.spec == spec  # the run's spec.json, not the built-in one
-    x = torch.randn(3, llenv.POLICY_DIM)
+    x = torch.randn(3, llterms.POLICY_DIM)
     assert torch.equal(ll.policy(x), torch.jit.load(str(tmp_path / "work" / "policy.pt"))(x))
 
 
@@ -427,7 +430,7 @@ def test_a_resumed_run_keeps_the_lowlevel_policy_it_started_with(
     assert f"(pinned at {pinned})" in trainer.lowlevel_policy.source
     assert str(tiny_policy) in trainer.env.lowlevel.source
     assert trainer.env.lowlevel.policy is trainer.lowlevel_policy.module  # one loaded policy serves all
-    x = torch.randn(5, llenv.POLICY_DIM)
+    x = torch.randn(5, llterms.POLICY_DIM)
     assert torch.equal(trainer.env.lowlevel.policy(x), torch.jit.load(str(tiny_policy))(x))
     assert not torch.equal(trainer.env.lowlevel.policy(x), torch.zeros(5, 12))
     trainer.train()

@@ -9,6 +9,7 @@ import pytest
 
 from caiman.catalog import Catalog
 from caiman.sim import scene
+from caiman.sim.robots import planar
 
 TASKS = Catalog().names("tasks")
 
@@ -22,7 +23,7 @@ def test_every_task_compiles(name: str) -> None:
     assert model.opt.timestep == pytest.approx(task.physics_dt)
     # planar robot and object: 3 + 3 dofs, world pose = qpos
     assert model.nq == model.nv == 6
-    for j in (*scene.ROBOT_JOINTS, *scene.OBJECT_JOINTS):
+    for j in (*planar.JOINTS, *scene.OBJECT_JOINTS):
         jid = model.joint(j).id
         assert np.allclose(model.body_pos[model.jnt_bodyid[jid]][:2], 0.0)
     walls = [g for g in range(model.ngeom) if model.geom(g).name.startswith("wall")]
@@ -78,7 +79,7 @@ def test_robot_is_go2_sized_and_box_friction_is_coulomb() -> None:
     task = Catalog().task("single_object")
     model = scene.build_model(task)
     robot = model.geom("robot_box").id
-    assert np.allclose(2 * model.geom_size[robot], scene.ROBOT.size)
+    assert np.allclose(2 * model.geom_size[robot], planar.ROBOT.size)
     assert model.body("robot").subtreemass[0] == pytest.approx(15.0)
     obj = task.object
     f = obj.friction * obj.mass * scene.GRAVITY

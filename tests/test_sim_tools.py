@@ -7,8 +7,8 @@ import pytest
 import torch
 from PIL import Image
 
+from caiman.bench.env import KEYS, bench_env, format_bench
 from caiman.catalog import Catalog
-from caiman.sim.bench import KEYS, bench_env, format_bench
 from caiman.sim.evaluate import evaluate
 from caiman.sim.render import render_rollout, render_task
 from caiman.sim.scripted import ScriptedPusher

@@ -33,7 +33,7 @@ def swept(tmp_path_factory):
         registry = write_experiment(
             folder / "catalog", EXPERIMENT, GROUPS, seeds=[0, 1], profiles={"smoke": {"seeds": [0, 1]}}
         )
-        reg = ("--registry", str(registry))
+        reg = ("--catalog", str(registry))
         before = run_cli(*reg, "status", EXPERIMENT)
         first = run_cli(*reg, "sweep", EXPERIMENT, "--workers", "2", "--no-gifs")
         after = run_cli(*reg, "status", EXPERIMENT)
@@ -179,7 +179,7 @@ def _assert_same_weights(a: dict, b: dict) -> None:
 def test_transfer_loads_the_registered_residual(store, tmp_path: Path, monkeypatch) -> None:
     from caiman.learn.trainer import Trainer
     from caiman.orchestrate.transfer import transfer_specs
-    from caiman.track.registry import resolve_residual
+    from caiman.track.models import resolve_residual
 
     catalog = Catalog([store.registry])
     source = {s.seed: s for s in store.specs if s.method.name == "caiman"}

@@ -33,7 +33,7 @@ def test_killed_worker_resumes_into_the_same_run(tmp_path: Path, monkeypatch) ->
         tmp_path / "catalog", "one", [{"tasks": ["single_object"], "methods": ["caiman"]}]
     )
     cmd = caiman_cmd(
-        "--registry", str(registry), "sweep", "one", "--retries", "0", "--no-gifs",
+        "--catalog", str(registry), "sweep", "one", "--retries", "0", "--no-gifs",
         "--set", f"train.iterations={ITERATIONS}",
     )  # fmt: skip
     driver = subprocess.Popen(

@@ -68,7 +68,7 @@ def _tags(run: dict) -> dict[str, str]:
 
 def test_rest_api_answers_with_the_sweep(remote, tmp_path: Path, monkeypatch) -> None:
     from caiman.orchestrate.sweep import run_local
-    from caiman.track.registry import resolve_residual
+    from caiman.track.models import resolve_residual
 
     monkeypatch.setenv("CAIMAN_EVAL_GIFS", "1")  # the one run here with its evaluation GIFs
     registry = write_experiment(

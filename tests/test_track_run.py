@@ -84,7 +84,7 @@ def test_a_row_wider_than_a_batch_ends_with_its_marker(store, spec, monkeypatch)
 
 
 def test_registering_twice_keeps_one_version(store, spec) -> None:
-    from caiman.track.registry import register_residual
+    from caiman.track.models import register_residual
 
     tracker = RunTracker.open(spec)
     v1 = register_residual(tracker.client, tracker.run_id, spec)

@@ -28,7 +28,7 @@ def fresh_clone(folder: Path, monkeypatch) -> Path:
             if (src / item).is_file():
                 shutil.copyfile(src / item, dst / item)
     monkeypatch.chdir(folder)
-    for var in ("MLFLOW_TRACKING_URI", "CAIMAN_REGISTRY", "CAIMAN_WORKDIR"):
+    for var in ("MLFLOW_TRACKING_URI", "CAIMAN_CATALOG", "CAIMAN_WORKDIR"):
         monkeypatch.delenv(var, raising=False)
     return folder
 
@@ -167,7 +167,7 @@ def test_version_is_a_flag_and_help_shows_no_bool(cli) -> None:
     assert cli("--version").out.strip().startswith("caiman ")
     res = cli("--version", "true")
     assert res.code == 2 and res.err.strip() == "error: No such command 'true'. Did you mean 'tune'?"
-    res = cli("--registry", ".")
+    res = cli("--catalog", ".")
     assert res.code == 2 and res.err.strip() == "error: Missing command."
     for args in (["--help"], ["run", "--help"], ["report", "--help"]):
         text = cli(*args).out

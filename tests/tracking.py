@@ -54,7 +54,7 @@ def use_store(folder: Path, monkeypatch, copy: bool = True) -> str:
     monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL") or "egl")
     monkeypatch.setenv("OMP_WAIT_POLICY", "PASSIVE")
     monkeypatch.delenv("CAIMAN_WORKDIR", raising=False)
-    monkeypatch.delenv("CAIMAN_REGISTRY", raising=False)
+    monkeypatch.delenv("CAIMAN_CATALOG", raising=False)
     return uri
 
 

@@ -30,10 +30,13 @@ app = typer.Typer(
 def root(
     ctx: typer.Context,
     version: Annotated[bool, typer.Option("--version", help="print the version and exit")] = False,
-    registry: Annotated[
+    catalog: Annotated[
         list[Path] | None,
         typer.Option(
-            "--registry", help="a folder of your own tasks/, methods/, profiles/, experiments/ (repeatable)"
+            "--catalog",
+            "--registry",
+            help="a folder of your own tasks/, methods/, profiles/, experiments/ (repeatable; "
+            "--registry is its old name)",
         ),
     ] = None,
 ) -> None:
@@ -44,7 +47,7 @@ def root(
         raise typer.Exit()
     if ctx.invoked_subcommand is None:
         ctx.fail("Missing command.")
-    State.registry = list(registry or [])
+    State.catalog_dirs = list(catalog or [])
 
 
 # `caiman --help` lists the commands in this order (then the groups: bench, probe, lowlevel)

@@ -23,7 +23,7 @@ def bench_env_cmd(
     """HL steps/s of the env, of raw batched physics and of a naive per-env loop; their ratios."""
     import json
 
-    from caiman.sim.bench import bench_env, format_bench
+    from caiman.bench.env import bench_env, format_bench
 
     result = bench_env(_int_list(num_envs, "--num-envs"), task=State.catalog().task(task))
     typer.echo(json.dumps(result, sort_keys=True) if as_json else format_bench(result))
@@ -38,8 +38,8 @@ def bench_robot_cmd(
     """HL steps/s of a task with the Go2 (its LL policy at 50 Hz) and with the planar base; their ratio."""
     import json
 
+    from caiman.bench.robot import bench_robot, format_bench_robot
     from caiman.orchestrate.lowlevel_policy import load_lowlevel_policy
-    from caiman.sim.bench_robot import bench_robot, format_bench_robot
 
     counts = _int_list(num_envs, "--num-envs")
     spec = State.catalog().task(task)
@@ -62,7 +62,7 @@ def bench_train_cmd(
     the share of each phase: physics, policy, CAI, observations/rewards, dynamics, PPO, evaluation."""
     import json
 
-    from caiman.learn.bench import bench_train, format_bench_train
+    from caiman.bench.train import bench_train, format_bench_train
 
     State.catalog().task(task), State.catalog().method(method)  # unknown names: one line
     result = bench_train(
@@ -87,7 +87,7 @@ def bench_cai_cmd(
     dynamics model training in every timed iteration (or a note saying why it cannot)."""
     import json
 
-    from caiman.learn.bench import bench_cai
+    from caiman.bench.train import bench_cai
 
     result = bench_cai(num_envs=num_envs, iterations=iterations, sets=parse_set_args(set_ or []))
     if as_json:

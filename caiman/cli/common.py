@@ -1,4 +1,4 @@
-"""What every command module shares: the console, the state the root callback sets (--registry),
+"""What every command module shares: the console, the state the root callback sets (--catalog),
 and small parsing and formatting helpers."""
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ console = Console(width=None if sys.stdout.isatty() else 160)
 
 
 class State:
-    registry: list[Path] = []
+    catalog_dirs: list[Path] = []
 
     @classmethod
     def catalog(cls) -> Catalog:
-        return Catalog.from_env(cls.registry)
+        return Catalog.from_env(cls.catalog_dirs)
 
 
 def _fmt_s(seconds: float | None) -> str:

@@ -86,9 +86,9 @@ def lowlevel_eval(
     """Tracking error RMS per command axis over random commands, and the fall rate, on flat ground."""
     from caiman.lowlevel.evaluate import evaluate_lowlevel
     from caiman.lowlevel_catalog import load_lowlevel
-    from caiman.lowlevel_spec import lowlevel_model_name
     from caiman.orchestrate.lowlevel_policy import registered_spec, spec_beside
-    from caiman.track.registry import resolve_lowlevel
+    from caiman.spec.lowlevel import lowlevel_model_name
+    from caiman.track.models import resolve_lowlevel
 
     load_lowlevel(robot, profile)  # an unknown robot or profile: one line naming the known ones
     if policy is None:

@@ -96,7 +96,7 @@ def sweep(
     specs = selected_specs(experiment, profile, set_, task, method, seed)
     check_reachable()
     check_workdir()
-    # created here, from the catalog this command sees (--registry too), with the YAML's description
+    # created here, from the catalog this command sees (--catalog too), with the YAML's description
     ensure_experiment(specs[0].experiment, State.catalog().experiment(experiment).description or "")
     got: list[int] = []
 
@@ -221,7 +221,7 @@ def transfer(
     from caiman.orchestrate.sweep import run_local
     from caiman.orchestrate.transfer import residual_hint, transfer_specs
     from caiman.report.compare import arms, format_arms
-    from caiman.track.registry import resolve_residual
+    from caiman.track.models import resolve_residual
     from caiman.track.store import check_reachable
 
     seed_list = None

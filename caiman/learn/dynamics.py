@@ -18,6 +18,7 @@ import torch.nn.functional as F
 from rsl_rl.modules import MLP, EmpiricalNormalization
 from torch import Tensor, nn
 
+from caiman.sim.layout import STATE
 from caiman.spec import DynamicsTrainSpec
 
 Kind = Literal["kinematic", "learned", "residual"]
@@ -37,17 +38,17 @@ def kinematic_prior(state: Tensor, action: Tensor, dt: float, eps_p: float) -> T
 
     d is the unit vector robot -> object. Leading dimensions of state and action broadcast.
     """
-    return state[..., 3:5] + kinematic_displacement(state, action, dt, eps_p)
+    return state[..., STATE.object_xy] + kinematic_displacement(state, action, dt, eps_p)
 
 
 def object_distance(state: Tensor) -> Tensor:
     """|p_o - p_r|, shape (...): the prior pushes only where it is <= eps_p."""
-    return torch.linalg.vector_norm(state[..., 3:5] - state[..., 0:2], dim=-1)
+    return torch.linalg.vector_norm(state[..., STATE.object_xy] - state[..., STATE.robot_xy], dim=-1)
 
 
 def kinematic_displacement(state: Tensor, action: Tensor, dt: float, eps_p: float) -> Tensor:
     """f_kin(s, a) - p_o, shape (..., 2)."""
-    delta = state[..., 3:5] - state[..., 0:2]
+    delta = state[..., STATE.object_xy] - state[..., STATE.robot_xy]
     dist = object_distance(state)[..., None]
     # p_o == p_r gives d = 0, hence a . d = 0 and no motion, instead of NaN.
     d = delta / dist.clamp_min(torch.finfo(delta.dtype).tiny)
@@ -59,12 +60,12 @@ def kinematic_displacement(state: Tensor, action: Tensor, dt: float, eps_p: floa
 def _state_features(state: Tensor) -> Tensor:
     """The state's MLP inputs: object position, robot relative to the object (world and object frame),
     headings as cos/sin, velocities; (..., 16)."""
-    p_o, yaw_r, yaw_o = state[..., 3:5], state[..., 2], state[..., 5]
-    rel = state[..., 0:2] - p_o
+    p_o, yaw_r, yaw_o = state[..., STATE.object_xy], state[..., STATE.robot_yaw], state[..., STATE.object_yaw]
+    rel = state[..., STATE.robot_xy] - p_o
     c, s = torch.cos(yaw_o), torch.sin(yaw_o)
     rel_obj = torch.stack((c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]), dim=-1)
     heading = torch.stack((torch.cos(yaw_r), torch.sin(yaw_r), c, s), dim=-1)
-    return torch.cat((p_o, rel, rel_obj, heading, state[..., 6:12]), dim=-1)
+    return torch.cat((p_o, rel, rel_obj, heading, state[..., STATE.velocities]), dim=-1)
 
 
 def _features(state: Tensor, action: Tensor) -> Tensor:
@@ -166,7 +167,7 @@ class DynamicsModel(nn.Module):
 
     def forward(self, state: Tensor, action: Tensor) -> Tensor:
         """Predicted mean next object position p'_o, (..., 2)."""
-        return state[..., 3:5] + self.displacement(state, action)
+        return state[..., STATE.object_xy] + self.displacement(state, action)
 
     @torch.no_grad()
     def update_normalization(self, state: Tensor, action: Tensor) -> None:
@@ -300,7 +301,7 @@ class DynamicsLearner:
         self.model.train()
         for _ in range(steps):
             state, action, next_xy = self.buffer.sample(self.spec.batch_size, self.generator)
-            target = next_xy - state[:, 3:5]
+            target = next_xy - state[:, STATE.object_xy]
             with torch.no_grad():
                 prior = kinematic_displacement(state, action, self.model.dt, self.model.eps_p)
                 prior_sum += (prior - target).square().sum(-1).mean().item()

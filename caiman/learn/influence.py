@@ -16,6 +16,7 @@ import torch
 from torch import Tensor
 
 from caiman.learn.dynamics import DynamicsModel, object_distance
+from caiman.sim.layout import STATE
 
 # Rows are independent, so CAI runs in chunks of states with the same numbers as the whole batch.
 # The closed form's K x K temporaries (32 x 64 x 64 floats, 512 KiB) and the MLP's activations
@@ -150,7 +151,7 @@ class CAIEstimator:
         Under the pure kinematic prior a state beyond eps_p from the object gets the same prediction
         (no motion) for every action, hence r_CAI = 0 exactly: only the others are evaluated.
         """
-        actions = sample_achievable(state[:, 6:9], self.K, self.deviation, self.generator)
+        actions = sample_achievable(state[:, STATE.robot_velocity], self.K, self.deviation, self.generator)
         with single_thread():
             return self._estimate(state, actions)
 

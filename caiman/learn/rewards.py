@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import torch
 
 from caiman.learn.influence import adaptive_weight
+from caiman.sim.layout import STATE
 from caiman.spec import MethodSpec
 
 
@@ -43,7 +44,9 @@ def action_rate(ctx: StepContext) -> torch.Tensor:
 
 def heuristic(ctx: StepContext) -> torch.Tensor:
     """Distance heuristic exp(-|p_r - p_o|)."""
-    return torch.exp(-torch.linalg.norm(ctx.next_state[:, 0:2] - ctx.next_state[:, 3:5], dim=-1))
+    return torch.exp(
+        -torch.linalg.norm(ctx.next_state[:, STATE.robot_xy] - ctx.next_state[:, STATE.object_xy], dim=-1)
+    )
 
 
 def causal_influence(ctx: StepContext) -> torch.Tensor:

@@ -6,7 +6,7 @@ Every `eval_interval` iterations (and before the first), a deterministic evaluat
 then the caller's `on_eval` hook (orchestration renders and uploads a GIF there).
 
 Nothing here looks anything up: the Go2's low-level policy arrives loaded (`lowlevel_policy`, a
-caiman.sim.go2_policy.Go2Policy) and serves the training env, every evaluation and every hook.
+caiman.sim.lowlevel.go2_policy.Go2Policy) and serves the training env, every evaluation and every hook.
 
 The loop itself (rollout, update, buffered metrics, atomic checkpoints, exact resume) is
 caiman.learn.loop's, shared with the low-level trainer; this module fills in its hooks.
@@ -29,13 +29,13 @@ from rsl_rl.algorithms import PPO
 from caiman import faults
 from caiman.learn.loop import MetricSink, OnPolicyLoop
 from caiman.learn.rewards import RewardComposer, StepContext
+from caiman.sim.layout import POLICY
 from caiman.spec import RunSpec
 
 if TYPE_CHECKING:
     from caiman.sim.evaluate import EvalResult
-    from caiman.sim.go2_policy import Go2Policy
+    from caiman.sim.lowlevel.go2_policy import Go2Policy
 
-POLICY_PREV_ACTION = slice(14, 17)  # previous action inside the HL observation (Table I order)
 SATURATED = 0.999  # a command component at or beyond this share of its limit counts as saturated
 
 
@@ -278,7 +278,7 @@ class Trainer(OnPolicyLoop):
 
     def _env_step(self, actions: torch.Tensor):
         state = self.obs["state"]
-        prev_command = self.obs["policy"][:, POLICY_PREV_ACTION]
+        prev_command = self.obs["policy"][:, POLICY.prev_command]
         obs, _, dones, extras = self.env.step(actions)
         command = torch.clamp(actions, -self.limits, self.limits)
         if self.prev_actions is None:  # w3 sees the executed (clipped) command

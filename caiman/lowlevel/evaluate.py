@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from caiman.lowlevel_spec import LowLevelSpec
 from caiman.sim.go2_velocity import Go2VelocityEnv
+from caiman.sim.go2_velocity_terms import OBS_LAYOUT
+from caiman.spec.lowlevel import LowLevelSpec
 
 AXES = ("vx", "vy", "wz")
 Policy = Callable[[torch.Tensor], torch.Tensor]  # (N, 48) policy observations -> (N, 12) actions
@@ -90,7 +91,7 @@ def evaluate_lowlevel(
         obs = env.reset()
         alive = np.ones(n, bool)
         since = np.full(n, -1, np.int64)  # control steps since the command changed
-        last_cmd = obs["critic"][:, 9:12].numpy().astype(np.float64)
+        last_cmd = obs["critic"][:, OBS_LAYOUT["command"]].numpy().astype(np.float64)
         with torch.inference_mode():
             for _ in range(steps):
                 obs, _, dones, extras = env.step(policy(obs["policy"]))

@@ -25,7 +25,7 @@ import pandas as pd
 
 from caiman.errors import SpecError
 from caiman.lowlevel.evaluate import AXES, LowLevelEval, evaluate_lowlevel
-from caiman.lowlevel_spec import LowLevelSpec, lowlevel_model_name
+from caiman.spec.lowlevel import LowLevelSpec, lowlevel_model_name
 
 # Targets of a usable gait (issue 7): tracking RMS per axis and the fall rate over 20 s episodes.
 TARGETS = {"vx": 0.15, "vy": 0.15, "wz": 0.25, "fall_rate": 0.01}
@@ -210,7 +210,7 @@ def write_lowlevel_report(
     it, and both before the first file."""
     from caiman.orchestrate.lowlevel_policy import registered_spec
     from caiman.report.figures import save
-    from caiman.track.registry import model_version, resolve_lowlevel
+    from caiman.track.models import model_version, resolve_lowlevel
 
     out = Path(out) if out is not None else default_report_folder(robot, profile)
     name = lowlevel_model_name(robot, profile)

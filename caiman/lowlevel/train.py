@@ -8,7 +8,7 @@ it. One iteration is `steps_per_iteration` control steps of every env, then the 
 Metrics per iteration: reward/<term> and reward/total (mean per step), tracking/rms_{vx,vy,wz}
 (RMS of command - measured over the iteration's steps, stochastic actions), train/fall_per_step,
 episode/length_s and episode/fall_rate (episodes that ended in the iteration), loss/*, policy/*,
-perf/*. The loop is caiman.learn.loop's, the HL trainer's too: metrics are buffered and handed to
+perf/*. Faults (caiman.faults, CAIMAN_FAULT) are injected as in HL runs. The loop is caiman.learn.loop's, the HL trainer's too: metrics are buffered and handed to
 the sink with each checkpoint, so a run killed between checkpoints resumes from the last one and
 replays the lost iterations bit-identically (the env, PPO and RNG states are all in the checkpoint). The run's
 identity is `spec.hash`, which leaves out the iteration count: a finished run can be extended by
@@ -18,7 +18,7 @@ asking for more iterations.
 `register_lowlevel` makes the policy a version of `spec.model_name` with the alias `seed<k>`:
 `lowlevel-<robot>` for the default profile, `lowlevel-<robot>-<profile>` for another (e.g.
 `lowlevel-go2-smoke`), so that a smoke policy never becomes the `lowlevel-go2` a Go2 HL run loads.
-MLflow reserves `latest`: `caiman.track.registry.resolve_lowlevel(robot, profile=...)` picks the newest
+MLflow reserves `latest`: `caiman.track.models.resolve_lowlevel(robot, profile=...)` picks the newest
 version for it.
 """
 
@@ -39,12 +39,13 @@ from typing import Any
 import torch
 from rsl_rl.algorithms import PPO
 
+from caiman import faults
 from caiman.learn.loop import MetricSink, OnPolicyLoop
 from caiman.learn.trainer import ppo_runner_config
 from caiman.lowlevel.evaluate import AXES, LowLevelEval, evaluate_lowlevel
-from caiman.lowlevel_spec import LowLevelSpec
 from caiman.paths import workdir_root
 from caiman.sim.go2_velocity import Go2VelocityEnv
+from caiman.spec.lowlevel import LowLevelSpec
 from caiman.track.run import RunWriter
 
 HASH_TAG = "caiman.lowlevel.hash"
@@ -138,6 +139,9 @@ class LowLevelTrainer(OnPolicyLoop):
             g = torch.Generator().manual_seed(self.spec.seed)
             length = int(self.env.max_episode_length)
             self.env.episode_length_buf[:] = torch.randint(0, length, (self.env.num_envs,), generator=g)
+
+    def _before_iteration(self) -> None:
+        faults.inject(self.spec, self.iteration, self.env)
 
     def _rollout_start(self) -> None:
         self._sq_err = torch.zeros(3)  # summed squared tracking error per axis, as float32
@@ -283,7 +287,7 @@ def register_lowlevel(c, run_id: str, spec: LowLevelSpec) -> str:
     """A version of `spec.model_name` (`lowlevel-<robot>`, or `lowlevel-<robot>-<profile>` for a
     non-default profile) from the run's `policy/` artifacts (one per run); alias `seed<k>`, tags
     `caiman.hash`, `caiman.seed` and `caiman.profile`."""
-    from caiman.track.registry import register_version
+    from caiman.track.models import register_version
 
     return register_version(
         c,

@@ -17,7 +17,7 @@ from caiman.spec import RunSpec
 
 if TYPE_CHECKING:
     from caiman.learn.trainer import EvalHook, Trainer
-    from caiman.sim.go2_policy import Go2Policy
+    from caiman.sim.lowlevel.go2_policy import Go2Policy
     from caiman.track.run import RunTracker
 
 GIFS_ENV = "CAIMAN_EVAL_GIFS"  # "0" turns evaluation GIFs off whatever --gifs says

@@ -86,7 +86,7 @@ def execute(
     if (
         spec.residual_from and existing is None
     ):  # a missing source model is bad input: fail before creating a run
-        from caiman.track.registry import resolve_residual
+        from caiman.track.models import resolve_residual
 
         fresh_residual = resolve_residual(spec.residual_from, spec.residual_alias)
     check_workdir()
@@ -145,7 +145,7 @@ def _pinned_residual(spec: RunSpec, tracker) -> Path:
     """A resumed transfer run starts from the model version it recorded, not from whatever is newest now."""
     import mlflow
 
-    from caiman.track.registry import check_in_store, model_name, resolve_residual
+    from caiman.track.models import check_in_store, model_name, resolve_residual
     from caiman.track.store import retry_locked
 
     pinned = retry_locked(tracker.client.get_run)(tracker.run_id).data.tags.get("caiman.residual_version")

@@ -3,13 +3,13 @@
 The policy is the TorchScript file named by CAIMAN_LOWLEVEL_POLICY, else the newest version of
 `lowlevel-go2` in the MLflow registry (`load_lowlevel_policy`): the default profile's model only, since
 a policy trained at another profile (e.g. `--profile smoke`) is registered as `lowlevel-go2-<profile>`
-(caiman.lowlevel_spec.lowlevel_model_name) and `lowlevel-go2` versions tagged with another
+(caiman.spec.lowlevel.lowlevel_model_name) and `lowlevel-go2` versions tagged with another
 `caiman.profile` (from stores written before that) are skipped. A training run pins the one it
 starts with (`pin_lowlevel_policy`: a copy in its workdir) and resumes on that copy. The spec is the
 run's spec.json: beside the file, as `caiman lowlevel train` and the pin leave it, or the registered
 version's run artifact; else the built-in registry/lowlevel/<robot>.yaml.
 
-Every result is a caiman.sim.go2_policy.Go2Policy (module, spec, source): orchestration hands it to
+Every result is a caiman.sim.lowlevel.go2_policy.Go2Policy (module, spec, source): orchestration hands it to
 the trainer, which passes the same object to its training env, every evaluation and every GIF, and
 the CLI commands that build a Go2 env outside a run (render, play, probe, bench robot) use it too.
 """
@@ -26,10 +26,10 @@ from pydantic import ValidationError
 
 from caiman.errors import SpecError, from_validation_error
 from caiman.lowlevel_catalog import load_lowlevel
-from caiman.lowlevel_spec import LowLevelSpec, lowlevel_model_name
-from caiman.sim.go2_policy import TRAIN_HINT, Go2Policy, load_policy
+from caiman.sim.lowlevel.go2_policy import TRAIN_HINT, Go2Policy, load_policy
 from caiman.spec import TaskSpec
-from caiman.track.registry import model_version, resolve_lowlevel
+from caiman.spec.lowlevel import LowLevelSpec, lowlevel_model_name
+from caiman.track.models import model_version, resolve_lowlevel
 from caiman.track.store import tracking_uri
 
 POLICY_ENV = "CAIMAN_LOWLEVEL_POLICY"

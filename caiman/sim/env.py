@@ -38,42 +38,22 @@ from mujoco import batch as mjbatch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from caiman.errors import SpecError
 from caiman.sim import scene
-from caiman.sim.lowlevel import LowLevel, PlanarLowLevel
+from caiman.sim.layout import POLICY, STATE
+from caiman.sim.lowlevel.factory import make_lowlevel
+from caiman.sim.spawn import sample_initial
 from caiman.spec import TaskSpec
 
 if TYPE_CHECKING:
-    from caiman.sim.go2_policy import Go2Policy
+    from caiman.sim.lowlevel.go2_policy import Go2Policy
 
 MAX_SPEED = 100.0  # m/s or rad/s: any qvel faster than this is an instability
 MAX_DISTANCE = 1e3  # any |qpos| beyond this (m, rad) is an instability
-SAMPLING_TRIES = 200
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Angles wrapped to [-pi, pi)."""
     return (a + np.pi) % (2 * np.pi) - np.pi
-
-
-def make_lowlevel(task: TaskSpec, model: mujoco.MjModel, policy: Go2Policy | None = None) -> LowLevel:
-    """The low level a task asks for. The Go2 walks under `policy`, resolved and loaded by the caller
-    (caiman.orchestrate.lowlevel_policy); without one, a SpecError names `caiman lowlevel train
-    --robot go2` and CAIMAN_LOWLEVEL_POLICY."""
-    if task.robot == "planar":
-        return PlanarLowLevel(task, model)
-    if task.robot == "go2":
-        from caiman.sim.go2_lowlevel import Go2LowLevel
-        from caiman.sim.go2_policy import TRAIN_HINT
-
-        if policy is None:
-            raise SpecError(
-                "robot go2",
-                "no low-level policy given (CAIMAN_LOWLEVEL_POLICY or the `lowlevel-go2` registered "
-                f"model, resolved by caiman.orchestrate.lowlevel_policy); {TRAIN_HINT}",
-            )
-        return Go2LowLevel(task, model, policy.module, policy.spec, policy.source)
-    raise NotImplementedError(f"low level {task.robot!r} is not implemented yet")
 
 
 class PushEnv(VecEnv):
@@ -143,7 +123,13 @@ class PushEnv(VecEnv):
         """Width of each observation group."""
         nw = 3 * len(self.task.walls)
         full = self.lowlevel.joint_state().shape[1] + 6 + 2 + nw
-        return {"policy": 17 + nw, "critic": 17 + nw, "state": 12, "object": 2, "full": full}
+        return {
+            "policy": POLICY.width(len(self.task.walls)),
+            "critic": POLICY.width(len(self.task.walls)),
+            "state": STATE.width,
+            "object": 2,
+            "full": full,
+        }
 
     # ------------------------------------------------------------------ VecEnv
 
@@ -214,7 +200,7 @@ class PushEnv(VecEnv):
         extras = {
             "time_outs": torch.from_numpy(timeouts).to(dev),
             "success": torch.from_numpy(success).to(dev),
-            "achieved_velocity": next_state[:, 6:9].clone(),
+            "achieved_velocity": next_state[:, STATE.robot_velocity].clone(),
             "next_state": next_state,
             "contact": torch.from_numpy(contact).to(dev),
             "final_distance": torch.from_numpy(dist.astype(np.float32)).to(dev),
@@ -270,14 +256,17 @@ class PushEnv(VecEnv):
 
     def _state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """s_h (N, 12) float64, and the robot's world linear and angular velocities (N, 3) each."""
-        s = np.empty((self.num_envs, 12))
-        s[:, 0:3] = self.lowlevel.pose()
-        s[:, 3:6] = self._qpos[:, self._oq]
+        s = np.empty((self.num_envs, STATE.width))
+        s[:, STATE.robot_pose] = self.lowlevel.pose()
+        s[:, STATE.object_pose] = self._qpos[:, self._oq]
         lin, ang = self.lowlevel.velocity()
-        s[:, 6:8] = lin[:, :2]
-        s[:, 8] = ang[:, 2]
-        s[:, 9:12] = self._qvel[:, self._ov]
-        yaws = s[:, 2:6:3]  # a view of the two yaw columns, wrapped in place
+        v = STATE.robot_velocity
+        s[:, v.start : v.start + 2] = lin[:, :2]  # vx, vy
+        s[:, v.stop - 1] = ang[:, 2]  # wz
+        s[:, STATE.object_velocity] = self._qvel[:, self._ov]
+        yaws = s[
+            :, STATE.robot_yaw : STATE.object_yaw + 1 : 3
+        ]  # a view of the two yaw columns, wrapped in place
         np.add(yaws, np.pi, out=yaws)
         np.mod(yaws, 2 * np.pi, out=yaws)
         np.subtract(yaws, np.pi, out=yaws)
@@ -292,9 +281,27 @@ class PushEnv(VecEnv):
         self._last_state = s
         n = self.num_envs
         walls = np.broadcast_to(self._walls, (n, self._walls.size))
-        policy = np.concatenate([lin, ang, s[:, 0:6], self.target, self.prev_action, walls], axis=1)
+        # Table I order (caiman.sim.layout.POLICY): the robot and object poses are adjacent in s_h
+        policy = np.concatenate(
+            [
+                lin,
+                ang,
+                s[:, STATE.robot_pose.start : STATE.object_pose.stop],
+                self.target,
+                self.prev_action,
+                walls,
+            ],
+            axis=1,
+        )
         full = np.concatenate(
-            [self.lowlevel.joint_state(), s[:, 3:6], s[:, 9:12], self.target, walls], axis=1
+            [
+                self.lowlevel.joint_state(),
+                s[:, STATE.object_pose],
+                s[:, STATE.object_velocity],
+                self.target,
+                walls,
+            ],
+            axis=1,
         )
         to = self._tensor
         return TensorDict(
@@ -302,7 +309,7 @@ class PushEnv(VecEnv):
                 "policy": to(policy),
                 "critic": to(policy),
                 "state": to(s),
-                "object": to(s[:, 3:5]),
+                "object": to(s[:, STATE.object_xy]),
                 "full": to(full),
             },
             batch_size=[n],
@@ -426,7 +433,7 @@ class PushEnv(VecEnv):
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
         if self._dr:
             self._randomize(ids)
-        robot, obj, target = self._sample_initial(len(ids))
+        robot, obj, target = sample_initial(self.task, self.rng, len(ids))
         self.lowlevel.set_pose(ids, robot)
         self.lowlevel.reset(ids)
         self._qpos[ids, self._oq] = obj
@@ -435,48 +442,3 @@ class PushEnv(VecEnv):
         self._mocap[ids, 0, :2] = target
         self.prev_action[ids] = 0.0
         self.episode_length_buf[torch.from_numpy(ids).to(self.device)] = 0
-
-    def _sample_initial(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Robot and object poses (n, 3) and targets (n, 2); rejects overlaps of robot, object, walls."""
-        t = self.task
-        robot, obj = np.zeros((n, 3)), np.zeros((n, 3))
-        todo = np.arange(n)
-        for _ in range(SAMPLING_TRIES):
-            k = len(todo)
-            robot[todo] = _uniform_pose(self.rng, t.robot_init, k)
-            obj[todo] = _uniform_pose(self.rng, t.object_init, k)
-            ok = _clear(robot[todo], obj[todo], t)
-            todo = todo[~ok]
-            if not todo.size:
-                break
-        else:
-            raise ValueError(f"task {t.name}: could not sample non-overlapping initial poses")
-        if t.target.kind == "fixed":
-            target = np.broadcast_to(np.asarray(t.target.xy, float), (n, 2)).copy()
-        else:
-            target = np.stack([self.rng.uniform(*t.target.x, n), self.rng.uniform(*t.target.y, n)], axis=1)
-        return robot, obj, target
-
-
-def _uniform_pose(rng: np.random.Generator, r, n: int) -> np.ndarray:
-    return np.stack([rng.uniform(*r.x, n), rng.uniform(*r.y, n), rng.uniform(*r.yaw, n)], axis=1)
-
-
-def _clear(robot: np.ndarray, obj: np.ndarray, task: TaskSpec) -> np.ndarray:
-    """Whether the bounding circles of robot and object overlap neither each other nor a wall."""
-    rr, ro = scene.ROBOT.radius, scene.object_radius(task.object)
-    ok = np.hypot(*(robot[:, :2] - obj[:, :2]).T) > rr + ro
-    for w in task.walls:
-        for p, r in ((robot, rr), (obj, ro)):
-            ok &= _wall_distance(p[:, :2], w) > r
-    return ok
-
-
-def _wall_distance(p: np.ndarray, w) -> np.ndarray:
-    """Distance from points (n, 2) to a wall's footprint rectangle."""
-    c, s = np.cos(w.yaw), np.sin(w.yaw)
-    d = p - np.array([w.x, w.y])
-    lx, ly = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
-    ex = np.maximum(np.abs(lx) - w.length / 2, 0)
-    ey = np.maximum(np.abs(ly) - w.thickness / 2, 0)
-    return np.hypot(ex, ey)

@@ -15,7 +15,7 @@ from caiman.sim.env import PushEnv
 from caiman.spec import TaskSpec
 
 if TYPE_CHECKING:
-    from caiman.sim.go2_policy import Go2Policy
+    from caiman.sim.lowlevel.go2_policy import Go2Policy
 
 Policy = Callable[[TensorDict], torch.Tensor]
 EVAL_SEED_OFFSET = 1_000_003  # evaluation envs never replay a training env's episodes
@@ -49,7 +49,7 @@ def evaluate(
     Deterministic for a given seed (and a deterministic policy). Domain randomisation stays on, as in
     training. Success is the object-target distance below task.success_threshold at the last step;
     an episode ended early by an instability counts as a failure, with its last finite distance.
-    `lowlevel_policy`: the Go2's LL policy, loaded by the caller (see make_lowlevel).
+    `lowlevel_policy`: the Go2's LL policy, loaded by the caller (see caiman.sim.lowlevel.factory).
     """
     if episodes <= 0:
         raise ValueError("episodes must be > 0")

@@ -25,14 +25,13 @@ import torch
 from tensordict import TensorDict
 
 from caiman.sim.env import PushEnv
+from caiman.sim.layout import POLICY
 from caiman.sim.scripted import ScriptedPusher
 from caiman.spec import TaskSpec
 
 if TYPE_CHECKING:
-    from caiman.sim.go2_policy import Go2Policy
+    from caiman.sim.lowlevel.go2_policy import Go2Policy
 
-TARGET = slice(12, 14)  # the target inside the HL observation (Table I order)
-OBJECT = slice(9, 11)
 PSEUDO_TARGET_M = 3.0  # how far ahead of the object the random pusher aims (m)
 REDRAW_S = (2.0, 6.0)  # a new random direction after this long (s)
 
@@ -55,9 +54,9 @@ class RandomDirectionPusher:
             self.left[due] = self.rng.integers(self.redraw[0], self.redraw[1] + 1, int(due.sum()))
         self.left -= 1
         policy = obs["policy"].clone()
-        po = policy[:, OBJECT].numpy().astype(np.float64)
+        po = policy[:, POLICY.object_xy].numpy().astype(np.float64)
         aim = po + PSEUDO_TARGET_M * np.stack([np.cos(self.angle), np.sin(self.angle)], axis=1)
-        policy[:, TARGET] = torch.from_numpy(aim.astype(np.float32))
+        policy[:, POLICY.target] = torch.from_numpy(aim.astype(np.float32))
         return self.pusher(TensorDict({"policy": policy}, batch_size=obs.batch_size))
 
 

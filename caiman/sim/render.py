@@ -21,7 +21,7 @@ from caiman.sim.env import PushEnv  # noqa: E402
 from caiman.spec import TaskSpec  # noqa: E402
 
 if TYPE_CHECKING:
-    from caiman.sim.go2_policy import Go2Policy
+    from caiman.sim.lowlevel.go2_policy import Go2Policy
 
 
 def scene_camera(task: TaskSpec, azimuth: float = 60.0, elevation: float = -42.0) -> mujoco.MjvCamera:
@@ -97,7 +97,7 @@ def render_task(
     lowlevel_policy: Go2Policy | None = None,
 ) -> np.ndarray:
     """Write a PNG of the task's scene (robot and object at the centre of their start ranges); returns
-    the image. A Go2 task needs its `lowlevel_policy` (see make_lowlevel)."""
+    the image. A Go2 task needs its `lowlevel_policy` (see caiman.sim.lowlevel.factory)."""
     env = PushEnv(task, 1, seed=0, nthread=1, lowlevel_policy=lowlevel_policy)
     robot = np.array([np.mean(task.robot_init.x), np.mean(task.robot_init.y), 0.0])
     obj = np.array([np.mean(task.object_init.x), np.mean(task.object_init.y), 0.0])
@@ -126,7 +126,7 @@ def render_rollout(
     """Run one episode of `policy` and write it as a GIF, one frame per HL step (fps 5 is real time).
 
     `on_step(obs_before, extras)` sees every step (e.g. to record CAI and contact beside the frames).
-    `lowlevel_policy`: the Go2's LL policy, loaded by the caller (see make_lowlevel).
+    `lowlevel_policy`: the Go2's LL policy, loaded by the caller (see caiman.sim.lowlevel.factory).
     `camera`: scene (fixed, framing the whole task) or follow (aimed between robot and object).
     Returns the frames (height, width, 3) uint8.
     """

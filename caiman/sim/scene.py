@@ -28,7 +28,7 @@ a 16-gon (k = 8: spread 2.0 %, turn 2.9 deg, breakaway bias 9.8 deg) -11 % (env 
 budget of ~10 %; the 12-gon with islands on -14 %. A floor contact (a slide-z dof, a sphere foot on
 an explicit pair, torsional friction mu*r_eff) with elliptic cones is exactly isotropic with the
 ellipsoidal limit surface, but costs -20 to -23 % and `cone` is scene-wide: the Go2 world must keep
-its pyramidal cones (its LL policy is trained with them; caiman.sim.go2 measures elliptic at half
+its pyramidal cones (its LL policy is trained with them; caiman.sim.robots.go2 measures elliptic at half
 the throughput), and a pyramidal contact is an L1 diamond (45 deg / 0 deg travel 1.42). Force-limited
 dampers along k directions (the cart's scheme) need no constraint rows (-2 %) but implicitfast
 integrates several of them on off-axis directions wrongly in MuJoCo 4.1.0 (k = 8: a slide at 45 deg
@@ -41,49 +41,27 @@ along them; at the front axle (two casters) rho*N in both directions; a small ya
 wheels turning in opposite directions. N is half the weight on each axle. ground_friction does not
 apply to it.
 
-robot: go2 swaps the planar base for caiman.sim.go2's model (free base body "robot", 12 PD position
+robot: go2 swaps the planar base for caiman.sim.robots.go2's model (free base body "robot", 12 PD position
 servos) in the same world. Its trunk is its only geom that touches the object and the walls (the
 feet touch only the ground), so the robot-object contact sensor on body "robot" sees the pushes.
 The scene runs at go2.PHYSICS_DT (0.005 s, the rate the LL policy is trained at) with go2.SOLVER's
 options; TaskSpec.physics_dt (0.01 s in the tasks) is the planar base's timestep and is not used.
 Sensors beyond the planar scene's two contacts: the net robot-object contact force (world frame; the
 planar base's servo-force sensors have no Go2 counterpart) and the foot and trunk floor contacts of
-the LL env (caiman.sim.go2.ground_contact_sensors), whose trunk contact is its fall test.
+the LL env (caiman.sim.robots.go2.ground_contact_sensors), whose trunk contact is its fall test.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
 
-from caiman.sim import go2
-from caiman.sim.mjcf import GRAVITY, GROUND_BITS, PUSH_BITS
+from caiman.sim.mjcf import GRAVITY, GROUND_BITS, PUSH_BITS, RobotParts, box_inertia, planar_joints, v
+from caiman.sim.robots import go2, planar
 from caiman.spec import ObjectSpec, TaskSpec
-
-
-@dataclass(frozen=True)
-class RobotGeometry:
-    """The planar base: a Go2-sized box with velocity actuators in its own frame."""
-
-    size: tuple[float, float, float] = (0.70, 0.31, 0.30)  # length, width, height (m)
-    mass: float = 15.0  # kg
-    z_bottom: float = 0.02  # m, gap under the box (no floor contact anyway)
-    kv_xy: float = 300.0  # N/(m/s)
-    kv_yaw: float = 50.0  # Nm/(rad/s)
-    force_limit: float = 150.0  # N
-    torque_limit: float = 50.0  # Nm
-
-    @property
-    def radius(self) -> float:
-        """Half diagonal of the footprint (m): a circle that contains the robot."""
-        return 0.5 * math.hypot(self.size[0], self.size[1])
-
-
-ROBOT = RobotGeometry()
 
 # Isotropic box: the number k of equally spaced directions carrying its sliding friction (even, so that
 # x and y are among them); the friction set is a regular 2k-gon. See "Ground friction" above.
@@ -94,15 +72,12 @@ CART_AXLE_INSET = 0.08  # m, axle distance from the cart's front and rear faces
 CART_V_EPS = 0.02  # m/s, speed at which a cart damper reaches its Coulomb limit
 CART_W_EPS = 0.05  # rad/s, the same for yaw
 
-# Names shared with the env and the low levels.
-ROBOT_JOINTS = ("robot_x", "robot_y", "robot_yaw")
+# Names shared with the env and the low levels (the robots' own: caiman.sim.robots).
 OBJECT_JOINTS = ("object_x", "object_y", "object_yaw")
-COMMAND_ACTUATORS = ("cmd_vx", "cmd_vy", "cmd_wz")
 CART_DAMPERS = ("cart_rear_lat", "cart_rear_roll", "cart_front_x", "cart_front_y", "cart_yaw")
 OBJECT_FRICTION_TENDON = "object_slide"  # prefix of the isotropic box's friction tendons
 SENSOR_ROBOT_OBJECT = "robot_object_contact"
 SENSOR_OBJECT_WALL = "object_wall_contact"
-SENSOR_PUSH_FORCE = ("robot_force_x", "robot_force_y", "robot_torque_z")  # planar: the base's servo forces
 SENSOR_ROBOT_OBJECT_FORCE = "robot_object_force"  # Go2: net robot-object contact force (world frame)
 
 
@@ -118,7 +93,7 @@ def pushing_half_length(task: TaskSpec) -> float:
     Go2's trunk front (its only geom that touches the object)."""
     if task.robot == "go2":
         return go2.TRUNK_HALF[0]
-    return 0.5 * ROBOT.size[0]
+    return 0.5 * planar.ROBOT.size[0]
 
 
 def object_radius(obj: ObjectSpec) -> float:
@@ -181,46 +156,6 @@ def cart_damper_gains(limits: np.ndarray) -> np.ndarray:
     return limits / eps
 
 
-def _box_inertia(mass: float, sx: float, sy: float, sz: float) -> str:
-    ixx = mass * (sy**2 + sz**2) / 12
-    iyy = mass * (sx**2 + sz**2) / 12
-    izz = mass * (sx**2 + sy**2) / 12
-    return f"{ixx:.6g} {iyy:.6g} {izz:.6g}"
-
-
-def _v(*xs: float) -> str:
-    return " ".join(f"{x:.6g}" for x in xs)
-
-
-def _planar_joints(
-    prefix: str, frictionloss: tuple[float, float, float] | None = None, digits: int = 6
-) -> str:
-    fl = frictionloss or (0.0, 0.0, 0.0)
-    g = f".{digits}g"
-    return (
-        f'<joint name="{prefix}_x" type="slide" axis="1 0 0" frictionloss="{fl[0]:{g}}"/>\n'
-        f'<joint name="{prefix}_y" type="slide" axis="0 1 0" frictionloss="{fl[1]:{g}}"/>\n'
-        f'<joint name="{prefix}_yaw" type="hinge" axis="0 0 1" frictionloss="{fl[2]:{g}}"/>\n'
-    )
-
-
-def _robot_body() -> str:
-    lx, ly, lz = ROBOT.size
-    zc = ROBOT.z_bottom + lz / 2
-    return f"""
-    <body name="robot" pos="0 0 {zc:.6g}">
-      {_planar_joints("robot")}
-      <inertial pos="0 0 0" mass="{ROBOT.mass:.6g}" diaginertia="{_box_inertia(ROBOT.mass, lx, ly, lz)}"/>
-      <geom name="robot_box" type="box" size="{_v(lx / 2, ly / 2, lz / 2)}" material="robot"
-            contype="{PUSH_BITS}" conaffinity="{PUSH_BITS}" friction="0.5 0.005 0.0001"/>
-      <geom name="robot_head" type="box" size="{_v(0.04, ly / 2 - 0.03, 0.05)}"
-            pos="{_v(lx / 2 - 0.045, 0, lz / 2 - 0.045)}" material="robot_head" contype="0" conaffinity="0" mass="0"/>
-      <geom name="robot_stripe" type="box" size="{_v(lx / 2 - 0.12, 0.03, 0.004)}"
-            pos="{_v(-0.06, 0, lz / 2)}" material="robot_head" contype="0" conaffinity="0" mass="0"/>
-      <site name="robot_base" pos="0 0 0" size="0.02"/>
-    </body>"""
-
-
 def _box_object(obj: ObjectSpec) -> str:
     sx, sy, sz = obj.size
     if obj.ground_friction == "axis_aligned":  # the model before ObjectSpec.ground_friction, to the digit
@@ -229,9 +164,9 @@ def _box_object(obj: ObjectSpec) -> str:
         fl, digits = tuple(box_friction(obj, obj.mass, obj.friction)[0]), 12
     return f"""
     <body name="object" pos="0 0 {sz / 2:.6g}">
-      {_planar_joints("object", fl, digits)}
-      <inertial pos="0 0 0" mass="{obj.mass:.6g}" diaginertia="{_box_inertia(obj.mass, sx, sy, sz)}"/>
-      <geom name="object_box" type="box" size="{_v(sx / 2, sy / 2, sz / 2)}" material="box"
+      {planar_joints("object", fl, digits)}
+      <inertial pos="0 0 0" mass="{obj.mass:.6g}" diaginertia="{box_inertia(obj.mass, sx, sy, sz)}"/>
+      <geom name="object_box" type="box" size="{v(sx / 2, sy / 2, sz / 2)}" material="box"
             contype="{PUSH_BITS}" conaffinity="{PUSH_BITS}" friction="0.5 0.005 0.0001"/>
     </body>"""
 
@@ -246,32 +181,32 @@ def _cart_object(obj: ObjectSpec) -> str:
     for side in (-1, 1):
         # rear: fixed wheels, axis across the cart
         wheels.append(
-            f'<geom type="cylinder" size="{_v(r, 0.025)}" pos="{_v(-x_axle, side * y_wheel, r)}" '
+            f'<geom type="cylinder" size="{v(r, 0.025)}" pos="{v(-x_axle, side * y_wheel, r)}" '
             f'euler="1.5708 0 0" material="wheel" contype="0" conaffinity="0" mass="0"/>'
         )
         # front: casters, a smaller wheel under a swivel
         wheels.append(
-            f'<geom type="cylinder" size="{_v(0.7 * r, 0.02)}" pos="{_v(x_axle, side * y_wheel, 0.7 * r)}" '
+            f'<geom type="cylinder" size="{v(0.7 * r, 0.02)}" pos="{v(x_axle, side * y_wheel, 0.7 * r)}" '
             f'euler="1.5708 0 0" material="wheel" contype="0" conaffinity="0" mass="0"/>'
         )
         wheels.append(
-            f'<geom type="cylinder" size="{_v(0.02, r / 2)}" pos="{_v(x_axle, side * y_wheel, 1.5 * r)}" '
+            f'<geom type="cylinder" size="{v(0.02, r / 2)}" pos="{v(x_axle, side * y_wheel, 1.5 * r)}" '
             f'material="metal" contype="0" conaffinity="0" mass="0"/>'
         )
     wheel_xml = "\n      ".join(wheels)
     return f"""
     <body name="object" pos="0 0 0">
-      {_planar_joints("object")}
+      {planar_joints("object")}
       <inertial pos="0 0 {r + basket_h / 2 + r:.6g}" mass="{obj.mass:.6g}"
-                diaginertia="{_box_inertia(obj.mass, sx, sy, basket_h)}"/>
-      <geom name="object_box" type="box" size="{_v(sx / 2, sy / 2, basket_h / 2)}"
-            pos="{_v(0, 0, 2 * r + basket_h / 2)}" material="cart"
+                diaginertia="{box_inertia(obj.mass, sx, sy, basket_h)}"/>
+      <geom name="object_box" type="box" size="{v(sx / 2, sy / 2, basket_h / 2)}"
+            pos="{v(0, 0, 2 * r + basket_h / 2)}" material="cart"
             contype="{PUSH_BITS}" conaffinity="{PUSH_BITS}" friction="0.5 0.005 0.0001"/>
-      <geom type="box" size="{_v(0.02, sy / 2, 0.02)}" pos="{_v(-sx / 2 + 0.02, 0, 2 * r + basket_h + 0.02)}"
+      <geom type="box" size="{v(0.02, sy / 2, 0.02)}" pos="{v(-sx / 2 + 0.02, 0, 2 * r + basket_h + 0.02)}"
             material="metal" contype="0" conaffinity="0" mass="0"/>
       {wheel_xml}
-      <site name="cart_rear_axle" pos="{_v(-x_axle, 0, r)}" size="0.02"/>
-      <site name="cart_front_axle" pos="{_v(x_axle, 0, r)}" size="0.02"/>
+      <site name="cart_rear_axle" pos="{v(-x_axle, 0, r)}" size="0.02"/>
+      <site name="cart_front_axle" pos="{v(x_axle, 0, r)}" size="0.02"/>
       <site name="cart_centre" pos="0 0 {r:.6g}" size="0.02"/>
     </body>"""
 
@@ -318,7 +253,7 @@ def _cart_actuators(obj: ObjectSpec) -> str:
         lines.append(
             f'<general name="{name}" site="{site}" gear="{gear}" gainprm="0" biastype="affine" '
             f'biasprm="0 0 {-kv:.6g}" ctrllimited="false" forcelimited="true" '
-            f'forcerange="{_v(-f, f)}"/>'
+            f'forcerange="{v(-f, f)}"/>'
         )
     return "\n    ".join(lines)
 
@@ -327,8 +262,8 @@ def _walls(task: TaskSpec) -> str:
     out = []
     for i, w in enumerate(task.walls):
         out.append(
-            f'<geom name="wall{i}" type="box" size="{_v(w.length / 2, w.thickness / 2, w.height / 2)}" '
-            f'pos="{_v(w.x, w.y, w.height / 2)}" euler="0 0 {w.yaw:.6g}" material="wall" '
+            f'<geom name="wall{i}" type="box" size="{v(w.length / 2, w.thickness / 2, w.height / 2)}" '
+            f'pos="{v(w.x, w.y, w.height / 2)}" euler="0 0 {w.yaw:.6g}" material="wall" '
             f'contype="{PUSH_BITS}" conaffinity="{PUSH_BITS}" friction="0.5 0.005 0.0001"/>'
         )
     return "\n    ".join(out)
@@ -339,8 +274,8 @@ def _target_area(task: TaskSpec) -> str:
         return ""
     (x0, x1), (y0, y1) = task.target.x, task.target.y
     return (
-        f'<geom name="target_area" type="box" size="{_v((x1 - x0) / 2, (y1 - y0) / 2, 0.002)}" '
-        f'pos="{_v((x0 + x1) / 2, (y0 + y1) / 2, 0.002)}" material="target_area" contype="0" conaffinity="0"/>'
+        f'<geom name="target_area" type="box" size="{v((x1 - x0) / 2, (y1 - y0) / 2, 0.002)}" '
+        f'pos="{v((x0 + x1) / 2, (y0 + y1) / 2, 0.002)}" material="target_area" contype="0" conaffinity="0"/>'
     )
 
 
@@ -368,37 +303,20 @@ def initial_target(task: TaskSpec) -> tuple[float, float]:
     return (float(np.mean(task.target.x)), float(np.mean(task.target.y)))
 
 
-def _planar_robot(task: TaskSpec) -> tuple[str, str, str, str]:
-    """The planar base's <option>, body, actuators (velocity servos) and extra sensors (servo forces)."""
-    lim = task.command_limits
-    r = ROBOT
-    option = f'<option timestep="{task.physics_dt:.6g}" integrator="implicitfast" gravity="0 0 {-GRAVITY}"/>'
-    if _isotropic_box(task.object):  # its friction rows make islands cost more than they save (docstring)
-        option = option[:-2] + '>\n    <flag island="disable"/>\n  </option>'
-    actuators = f"""<velocity name="cmd_vx" site="robot_base" gear="1 0 0 0 0 0" kv="{r.kv_xy:.6g}"
-              ctrlrange="{_v(-lim.vx, lim.vx)}" forcerange="{_v(-r.force_limit, r.force_limit)}"/>
-    <velocity name="cmd_vy" site="robot_base" gear="0 1 0 0 0 0" kv="{r.kv_xy:.6g}"
-              ctrlrange="{_v(-lim.vy, lim.vy)}" forcerange="{_v(-r.force_limit, r.force_limit)}"/>
-    <velocity name="cmd_wz" site="robot_base" gear="0 0 0 0 0 1" kv="{r.kv_yaw:.6g}"
-              ctrlrange="{_v(-lim.wz, lim.wz)}" forcerange="{_v(-r.torque_limit, r.torque_limit)}"/>"""
-    sensors = "\n    ".join(
-        f'<actuatorfrc name="{n}" actuator="{a}"/>'
-        for n, a in zip(SENSOR_PUSH_FORCE, COMMAND_ACTUATORS, strict=True)
-    )
-    return option, _robot_body(), actuators, sensors
-
-
-def _go2_robot() -> tuple[str, str, str, str]:
-    """The Go2's <option> (caiman.sim.go2.SOLVER: 200 Hz, the rate its low level is trained at, not
-    TaskSpec.physics_dt), its body (free base "robot" standing at the origin, 12 PD joints), actuators
-    and extra sensors: the net robot-object contact force, each foot's and the trunk's floor contact
-    (the LL's fall test reads the trunk's)."""
-    sensors = [
-        f'<contact name="{SENSOR_ROBOT_OBJECT_FORCE}" body1="robot" body2="object" data="force" '
-        f'reduce="netforce" num="1"/>',
-        *go2.ground_contact_sensors(go2.FLOOR),
-    ]
-    return go2.SOLVER.option_xml(), go2.go2_body(), go2.go2_actuators(), "\n    ".join(sensors)
+def robot_parts(task: TaskSpec) -> RobotParts:
+    """The task's robot in its world: the planar base at TaskSpec.physics_dt (constraint islands off
+    with the isotropic box's friction rows, which make them cost more than they save: see the
+    docstring), or the Go2 at its own rate with the robot-object contact force as an extra sensor."""
+    if task.robot == "planar":
+        return planar.scene_parts(
+            task.command_limits, task.physics_dt, islands=not _isotropic_box(task.object)
+        )
+    if task.robot == "go2":
+        return go2.scene_parts(
+            f'<contact name="{SENSOR_ROBOT_OBJECT_FORCE}" body1="robot" body2="object" '
+            f'data="force" reduce="netforce" num="1"/>'
+        )
+    raise NotImplementedError(f"robot {task.robot!r} has no scene")
 
 
 def build_mjcf(task: TaskSpec) -> str:
@@ -412,18 +330,13 @@ def build_mjcf(task: TaskSpec) -> str:
     tx, ty = initial_target(task)
     object_xml = _box_object(obj) if obj.kind == "box" else _cart_object(obj)
     cart_xml = _cart_actuators(obj) if obj.kind == "cart" else ""
-    if task.robot == "planar":
-        option, robot_xml, robot_actuators, sensors = _planar_robot(task)
-    elif task.robot == "go2":
-        option, robot_xml, robot_actuators, sensors = _go2_robot()
-    else:
-        raise NotImplementedError(f"robot {task.robot!r} has no scene")
+    option, robot_xml, robot_actuators, sensors = robot_parts(task)
     lo, hi = scene_bounds(task)
     centre, extent = 0.5 * (lo + hi), 0.5 * float(np.hypot(*(hi - lo))) + 0.5
     return f"""<mujoco model={quoteattr("caiman_" + task.name)}>
   <compiler angle="radian" autolimits="true"/>
   {option}
-  <statistic center="{_v(centre[0], centre[1], 0.25)}" extent="{extent:.6g}"/>
+  <statistic center="{v(centre[0], centre[1], 0.25)}" extent="{extent:.6g}"/>
   <visual>
     <map shadowclip="2"/>
     <global offwidth="1600" offheight="1200" azimuth="-130" elevation="-45"/>
@@ -455,7 +368,7 @@ def build_mjcf(task: TaskSpec) -> str:
     {_target_area(task)}
     {robot_xml}
     {object_xml}
-    <body name="target" mocap="true" pos="{_v(tx, ty, 0.12)}">
+    <body name="target" mocap="true" pos="{v(tx, ty, 0.12)}">
       <geom name="target_marker" type="sphere" size="0.12" material="target" contype="0" conaffinity="0"/>
     </body>
   </worldbody>{_box_tendons(obj)}

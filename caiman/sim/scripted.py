@@ -22,6 +22,8 @@ from tensordict import TensorDict
 
 from caiman.sim import scene
 from caiman.sim.env import wrap_angle
+from caiman.sim.layout import POLICY
+from caiman.sim.robots import planar
 from caiman.spec import TaskSpec
 
 
@@ -42,7 +44,7 @@ class ScriptedPusher:
         self.lookahead = lookahead
         self.contact_gap = scene.pushing_half_length(task) + 0.5 * task.object.size[0]
         self.object_clearance = scene.object_radius(task.object) + 0.1  # object centre to wall end
-        self.clearance = scene.ROBOT.radius + self.object_clearance  # robot centre to object centre
+        self.clearance = planar.ROBOT.radius + self.object_clearance  # robot centre to object centre
         lim = task.command_limits
         self.limits = np.array([lim.vx, lim.vy, lim.wz])
         self.walls = sorted(task.walls, key=lambda w: w.x)
@@ -106,7 +108,12 @@ class ScriptedPusher:
 
     def __call__(self, obs: TensorDict) -> torch.Tensor:
         o = obs["policy"].cpu().numpy().astype(np.float64)
-        pr, yaw, po, pt = o[:, 6:8], o[:, 8], o[:, 9:11], o[:, 12:14]
+        pr, yaw, po, pt = (
+            o[:, POLICY.robot_xy],
+            o[:, POLICY.robot_yaw],
+            o[:, POLICY.object_xy],
+            o[:, POLICY.target],
+        )
         if self.walls:
             pt = self.subgoal(po, pt)
         to_t = pt - po

@@ -169,7 +169,7 @@ class RunTracker(RunWriter):
         if dynamics is not None:
             retry_locked(self.client.log_artifacts)(self.run_id, str(dynamics), "dynamics")
             if self.spec.method.dynamics == "residual":
-                from caiman.track.registry import register_residual
+                from caiman.track.models import register_residual
 
                 register_residual(self.client, self.run_id, self.spec)
         retry_locked(self.client.set_terminated)(self.run_id, "FINISHED")

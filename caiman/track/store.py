@@ -163,7 +163,7 @@ NOTE_TAG = "mlflow.note.content"  # what the MLflow UI shows as an experiment's 
 
 
 def catalog_description(name: str) -> str:
-    """The `description` of the catalog experiment `name` (built-in or CAIMAN_REGISTRY); "" if none."""
+    """The `description` of the catalog experiment `name` (built-in or CAIMAN_CATALOG); "" if none."""
     from caiman.catalog import Catalog
 
     try:

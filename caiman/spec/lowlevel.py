@@ -17,27 +17,25 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from caiman.spec import (
+from caiman.spec.base import (
     MAX_ENVS,
     MAX_EPISODES,
     MAX_ITERATIONS,
     MAX_STEPS,
-    NetworkSpec,
     PositiveFloat,
     PositiveInt,
-    PPOSpec,
     Strict,
-    check_divides,
     check_range,
-    memory_estimate,
-    memory_problem,
-    spec_hash,
 )
+from caiman.spec.memory import memory_estimate, memory_problem
+from caiman.spec.run import spec_hash
+from caiman.spec.task import check_divides
+from caiman.spec.train import NetworkSpec, PPOSpec
 
 NonNegativeFloat = Annotated[float, Field(ge=0)]
 Range = Annotated[tuple[float, float], Field(description="[low, high], inclusive")]
 
-# Reward terms the env implements (caiman.sim.go2_velocity.REWARDS), named as in Isaac Lab / mjlab.
+# Reward terms the env implements (caiman.sim.go2_velocity_terms.REWARDS), named as in Isaac Lab / mjlab.
 REWARD_TERMS = (
     "track_lin_vel_xy_exp",
     "track_ang_vel_z_exp",
@@ -238,7 +236,7 @@ class LowLevelTrainSpec(Strict):
 class LowLevelSpec(Strict):
     """A low-level locomotion task (velocity tracking on flat ground) and its training budget."""
 
-    robot: Literal["go2"] = Field(description="robot model (caiman.sim.go2)")
+    robot: Literal["go2"] = Field(description="robot model (caiman.sim.robots.go2)")
     description: str = ""
     profile: str = Field(default="default", description="the profile applied (set by the loader)")
     seed: int = Field(default=0, description="seed of the env, the networks and PPO")

@@ -1,7 +1,7 @@
 """`caiman bench robot`: HL steps per second of the same task with the Go2 and with the planar base.
 
 Both are PushEnv.step under the same random commands (observations, resets, randomisation,
-everything); the Go2 runs its LL policy 10 times per HL step (caiman.sim.go2_lowlevel). The two are
+everything); the Go2 runs its LL policy 10 times per HL step (caiman.sim.lowlevel.go2). The two are
 timed `seconds` per repeat, interleaved `repeats` times, and the median of each is kept, so that
 load from other processes hits both alike.
 """
@@ -14,12 +14,12 @@ from typing import TYPE_CHECKING
 
 import torch
 
-from caiman.sim.bench import calls_per_second, random_commands
+from caiman.bench.env import calls_per_second, random_commands
 from caiman.sim.env import PushEnv
 from caiman.spec import TaskSpec
 
 if TYPE_CHECKING:
-    from caiman.sim.go2_policy import Go2Policy
+    from caiman.sim.lowlevel.go2_policy import Go2Policy
 
 ROBOTS = ("planar", "go2")
 

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from caiman.sim.mjcf import GRAVITY, GROUND_BITS, PUSH_BITS
+from caiman.sim.mjcf import GRAVITY, GROUND_BITS, PUSH_BITS, RobotParts, v
 
 LEGS = ("FR", "FL", "RR", "RL")
 PARTS = ("hip", "thigh", "calf")
@@ -102,10 +102,6 @@ class SolverSettings:
 
 SOLVER = SolverSettings()
 PHYSICS_DT = SOLVER.timestep
-
-
-def _v(*xs: float) -> str:
-    return " ".join(f"{x:.6g}" for x in xs)
 
 
 def joint_ranges() -> np.ndarray:
@@ -177,28 +173,28 @@ def _leg(leg: str) -> str:
     arm_hip, _, arm_knee = armature()[:3]
     vis = 'contype="0" conaffinity="0" group="1"'
     return f"""
-      <body name="{leg}_hip" pos="{_v(sx * HIP_OFFSET[0], sy * HIP_OFFSET[1], HIP_OFFSET[2])}">
-        <inertial pos="{_v(-sx * 0.0054, sy * 0.00194, -0.000105)}" mass="{HIP_MASS}"
+      <body name="{leg}_hip" pos="{v(sx * HIP_OFFSET[0], sy * HIP_OFFSET[1], HIP_OFFSET[2])}">
+        <inertial pos="{v(-sx * 0.0054, sy * 0.00194, -0.000105)}" mass="{HIP_MASS}"
                   diaginertia="0.00048 0.000884 0.000596"/>
-        <joint name="{leg}_hip_joint" axis="1 0 0" range="{_v(*HIP_RANGE)}" armature="{arm_hip:.6g}"/>
-        <geom type="cylinder" size="0.046 0.02" pos="{_v(0, sy * 0.08, 0)}" euler="1.5708 0 0"
+        <joint name="{leg}_hip_joint" axis="1 0 0" range="{v(*HIP_RANGE)}" armature="{arm_hip:.6g}"/>
+        <geom type="cylinder" size="0.046 0.02" pos="{v(0, sy * 0.08, 0)}" euler="1.5708 0 0"
               rgba="0.6 0.62 0.66 1" {vis}/>
-        <body name="{leg}_thigh" pos="{_v(0, sy * THIGH_OFFSET, 0)}">
-          <inertial pos="{_v(-0.00374, -sy * 0.0223, -0.0327)}" mass="{THIGH_MASS}"
+        <body name="{leg}_thigh" pos="{v(0, sy * THIGH_OFFSET, 0)}">
+          <inertial pos="{v(-0.00374, -sy * 0.0223, -0.0327)}" mass="{THIGH_MASS}"
                     diaginertia="0.00595 0.00584 0.000879"/>
-          <joint name="{leg}_thigh_joint" axis="0 1 0" range="{_v(lo, hi)}" armature="{arm_hip:.6g}"/>
-          <geom type="capsule" fromto="{_v(0, 0, 0, 0, 0, -THIGH_LENGTH)}" size="0.02"
+          <joint name="{leg}_thigh_joint" axis="0 1 0" range="{v(lo, hi)}" armature="{arm_hip:.6g}"/>
+          <geom type="capsule" fromto="{v(0, 0, 0, 0, 0, -THIGH_LENGTH)}" size="0.02"
                 rgba="0.6 0.62 0.66 1" {vis}/>
-          <body name="{leg}_calf" pos="{_v(0, 0, -THIGH_LENGTH)}">
-            <inertial pos="{_v(0.0063, -sy * 0.00062, -0.1414)}" mass="{CALF_MASS}"
+          <body name="{leg}_calf" pos="{v(0, 0, -THIGH_LENGTH)}">
+            <inertial pos="{v(0.0063, -sy * 0.00062, -0.1414)}" mass="{CALF_MASS}"
                       diaginertia="0.00146 0.00149 5.31e-05"/>
-            <joint name="{leg}_calf_joint" axis="0 1 0" range="{_v(*CALF_RANGE)}" armature="{arm_knee:.6g}"/>
-            <geom type="capsule" fromto="{_v(0, 0, 0, 0, 0, -CALF_LENGTH + FOOT_RADIUS)}" size="0.012"
+            <joint name="{leg}_calf_joint" axis="0 1 0" range="{v(*CALF_RANGE)}" armature="{arm_knee:.6g}"/>
+            <geom type="capsule" fromto="{v(0, 0, 0, 0, 0, -CALF_LENGTH + FOOT_RADIUS)}" size="0.012"
                   rgba="0.15 0.15 0.17 1" {vis}/>
-            <geom name="{leg}_foot" type="sphere" size="{FOOT_RADIUS}" pos="{_v(0, 0, -CALF_LENGTH)}"
+            <geom name="{leg}_foot" type="sphere" size="{FOOT_RADIUS}" pos="{v(0, 0, -CALF_LENGTH)}"
                   contype="0" conaffinity="{GROUND_BITS}" condim="3" friction="1 0.005 0.0001"
                   rgba="0.1 0.1 0.1 1"/>
-            <site name="{leg}_foot" pos="{_v(0, 0, -CALF_LENGTH)}" size="0.01"/>
+            <site name="{leg}_foot" pos="{v(0, 0, -CALF_LENGTH)}" size="0.01"/>
           </body>
         </body>
       </body>"""
@@ -210,10 +206,10 @@ def go2_body(x: float = 0.0, y: float = 0.0, z: float | None = None) -> str:
     legs = "".join(_leg(leg) for leg in LEGS)
     # The trunk touches the ground (falls) and pushable things, but never the feet.
     return f"""
-    <body name="{BASE_BODY}" pos="{_v(x, y, z)}">
+    <body name="{BASE_BODY}" pos="{v(x, y, z)}">
       <freejoint name="robot_root"/>
       <inertial pos="0.021112 0 -0.005366" mass="{BASE_MASS}" diaginertia="0.0245 0.0981 0.107"/>
-      <geom name="{TRUNK_GEOM}" type="box" size="{_v(*TRUNK_HALF)}" rgba="0.22 0.26 0.32 1"
+      <geom name="{TRUNK_GEOM}" type="box" size="{v(*TRUNK_HALF)}" rgba="0.22 0.26 0.32 1"
             contype="{PUSH_BITS}" conaffinity="{GROUND_BITS | PUSH_BITS}" condim="3" friction="0.5 0.005 0.0001"/>
       <geom type="box" size="0.04 0.045 0.04" pos="0.23 0 0.01" rgba="0.2 0.75 0.95 1"
             contype="0" conaffinity="0" group="1"/>
@@ -229,7 +225,7 @@ def go2_actuators(kp: float = KP, kd: float = KD) -> str:
     ):
         lines.append(
             f'<position name="{name}" joint="{joint}" kp="{kp:.6g}" kv="{kd:.6g}" '
-            f'ctrlrange="{_v(lo, hi)}" forcerange="{_v(-tau, tau)}"/>'
+            f'ctrlrange="{v(lo, hi)}" forcerange="{v(-tau, tau)}"/>'
         )
     return "\n    ".join(lines)
 
@@ -249,7 +245,7 @@ def go2_mjcf(solver: SolverSettings = SOLVER, kp: float = KP, kd: float = KD) ->
     {go2_actuators(kp, kd)}
   </actuator>
   <keyframe>
-    <key name="stand" qpos="{_v(*standing_qpos())}" ctrl="{_v(*standing_joints())}"/>
+    <key name="stand" qpos="{v(*standing_qpos())}" ctrl="{v(*standing_joints())}"/>
   </keyframe>
 </mujoco>
 """
@@ -274,3 +270,12 @@ def ground_contact_sensors(floor: str = FLOOR) -> list[str]:
         f'<contact name="{TRUNK_SENSOR}" geom1="{TRUNK_GEOM}" geom2="{floor}" data="found" num="1"/>'
     )
     return sensors
+
+
+def scene_parts(*extra_sensors: str) -> RobotParts:
+    """The Go2 in a task's world: SOLVER's <option> (200 Hz, the rate its low level is trained at), its
+    body (free base "robot" standing at the origin, 12 PD joints), actuators, and as sensors the
+    `extra_sensors` and each foot's and the trunk's floor contact (the low level's fall test reads the
+    trunk's)."""
+    sensors = [*extra_sensors, *ground_contact_sensors(FLOOR)]
+    return RobotParts(SOLVER.option_xml(), go2_body(), go2_actuators(), "\n    ".join(sensors))

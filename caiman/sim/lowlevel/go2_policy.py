@@ -14,8 +14,8 @@ from typing import NamedTuple
 import torch
 
 from caiman.errors import SpecError
-from caiman.lowlevel_spec import LowLevelSpec
-from caiman.sim.go2_velocity import POLICY_DIM
+from caiman.sim.go2_velocity_terms import POLICY_DIM
+from caiman.spec.lowlevel import LowLevelSpec
 
 TRAIN_HINT = "`caiman lowlevel train --robot go2` trains and registers one"
 

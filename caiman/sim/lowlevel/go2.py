@@ -14,7 +14,7 @@ A Go2 that falls (the LL spec's termination: trunk on the ground, tilt or base h
 every LL step as the LL env does) is reported in Advance.fell; the env treats it as unstable and
 resets it.
 
-The policy and its LowLevelSpec are given, already loaded (caiman.sim.go2_policy.Go2Policy): the
+The policy and its LowLevelSpec are given, already loaded (caiman.sim.lowlevel.go2_policy.Go2Policy): the
 caller resolves them (caiman.orchestrate.lowlevel_policy: CAIMAN_LOWLEVEL_POLICY, the registry, or the
 copy a training run pinned).
 """
@@ -27,11 +27,11 @@ import torch
 from mujoco import batch as mjbatch
 
 from caiman.errors import SpecError
-from caiman.lowlevel_spec import LowLevelSpec
-from caiman.sim import go2
-from caiman.sim import go2_velocity as llenv
-from caiman.sim.lowlevel import Advance, LowLevel
+from caiman.sim import go2_velocity_terms as llterms
+from caiman.sim.lowlevel.base import Advance, LowLevel
+from caiman.sim.robots import go2
 from caiman.spec import TaskSpec
+from caiman.spec.lowlevel import LowLevelSpec
 
 ROOT_JOINT = "robot_root"
 
@@ -85,10 +85,10 @@ class Go2LowLevel(LowLevel):
                 f"the scene's Go2 servos (kp {kp[0]:g}, kd {kd[0]:g}) are not the low level's "
                 f"(kp {c.kp:g}, kd {c.kd:g})"
             )
-        self._trunk_col = int(model.sensor_adr[model.sensor(llenv.TRUNK_SENSOR).id])
+        self._trunk_col = int(model.sensor_adr[model.sensor(go2.TRUNK_SENSOR).id])
         self.stand_joints = go2.standing_joints()
-        standalone = llenv.lowlevel_model(self.spec)
-        self.nominal = llenv.nominal_targets(c, standalone)
+        standalone = llterms.lowlevel_model(self.spec)
+        self.nominal = llterms.nominal_targets(c, standalone)
         # the LL env's reset pose, as its keyframe holds it (MJCF precision): base height and joints
         self._stand = standalone.key_qpos[standalone.key("stand").id].copy()
         self.action = np.zeros((0, 12))
@@ -108,7 +108,7 @@ class Go2LowLevel(LowLevel):
     # ------------------------------------------------------------------ state
 
     def _rot(self) -> np.ndarray:
-        return llenv.quat_to_matrix(self._qpos[:, self._q.start + 3 : self._q.start + 7])
+        return llterms.quat_to_matrix(self._qpos[:, self._q.start + 3 : self._q.start + 7])
 
     def set_pose(self, ids: np.ndarray, pose: np.ndarray) -> None:
         """Standing at rest at (x, y, yaw) as the LL env resets (its "stand" keyframe: the standing angles,
@@ -163,12 +163,12 @@ class Go2LowLevel(LowLevel):
     def act(self, commands: np.ndarray, rot: np.ndarray | None = None) -> np.ndarray:
         """The policy's actions (nsim, 12) for the current states under commands (nsim, 3), rows with a
         NaN or inf zeroed (joint_targets clips them)."""
-        obs = llenv.policy_observation(
+        obs = llterms.policy_observation(
             self._qpos[:, self._q], self._qvel[:, self._dq], commands, self.action, self.stand_joints, rot
         )
         with torch.inference_mode():
             out = self.policy(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)))
-        a, _ = llenv.zero_nonfinite(out.to(torch.float64).numpy().reshape(len(obs), 12))
+        a, _ = llterms.zero_nonfinite(out.to(torch.float64).numpy().reshape(len(obs), 12))
         return a
 
     def advance(self, commands: np.ndarray) -> Advance:
@@ -178,7 +178,7 @@ class Go2LowLevel(LowLevel):
         fell = np.zeros(n, bool)
         rot = self._rot()
         for k in range(self.nll):
-            a, targets = llenv.joint_targets(self.act(commands, rot), self.nominal, self.spec.control)
+            a, targets = llterms.joint_targets(self.act(commands, rot), self.nominal, self.spec.control)
             self._ctrl[:, self._u] = targets
             try:
                 out = self.batch.rollout(nsub, record=("sensordata",), out=self._sub)
@@ -190,5 +190,5 @@ class Go2LowLevel(LowLevel):
             self.action[:] = a
             rot = self._rot()
             trunk = (sub[:, :, self._trunk_col] > 0).any(axis=1)
-            fell |= llenv.falls(self.spec.termination, rot, self._qpos[:, self._q.start + 2], trunk)
+            fell |= llterms.falls(self.spec.termination, rot, self._qpos[:, self._q.start + 2], trunk)
         return Advance(samples=self._samples, failed=failed, fell=fell & ~failed)

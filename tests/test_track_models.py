@@ -77,7 +77,7 @@ def test_sweep_worker_reports_a_missing_residual(store, catalog: Catalog) -> Non
 
 
 def test_resolve_residual_with_an_unknown_alias(store) -> None:
-    from caiman.track.registry import resolve_residual
+    from caiman.track.models import resolve_residual
 
     with pytest.raises(SpecError, match="residual-single_object@seed7"):
         resolve_residual("single_object", "seed7")

@@ -1,6 +1,6 @@
 """The Model Registry: residual dynamics models as `residual-<task>` (for transfer to new tasks) and
 low-level policies as `lowlevel-<robot>` (default profile) or `lowlevel-<robot>-<profile>`
-(caiman.lowlevel_spec.lowlevel_model_name).
+(caiman.spec.lowlevel.lowlevel_model_name).
 
 Each finished CAIMAN run adds one version and the alias `seed<k>`. `latest` is MLflow's reserved
 alias for the newest version: `models:/residual-<task>@latest` resolves to it without being set.
@@ -13,8 +13,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from caiman.errors import SpecError
-from caiman.lowlevel_spec import lowlevel_model_name
 from caiman.spec import RunSpec, aliased_run
+from caiman.spec.lowlevel import lowlevel_model_name
 from caiman.track.store import client, retry_locked, tracking_uri
 
 
