@@ -15,6 +15,7 @@ before they shared this loop, so their old checkpoints still resume.
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 import time
 from collections import defaultdict
@@ -73,8 +74,12 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
 
 
 def atomic_torch_save(obj: Any, path: Path) -> None:
-    """torch.save through atomic_write."""
-    atomic_write(path, lambda tmp: torch.save(obj, tmp))
+    """torch.save through atomic_write. It serialises to memory first and writes the bytes with
+    Python's file I/O: torch's own zip writer reports a full disk as "unexpected pos 64 vs 0", not as
+    ENOSPC, so a write error would not say what happened."""
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    atomic_write(path, lambda tmp: tmp.write_bytes(buffer.getbuffer()))
 
 
 def _checkpoint_globals() -> list:
