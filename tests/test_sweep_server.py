@@ -43,7 +43,8 @@ def alarm():
         raise TimeoutError("the test ran past its alarm")
 
     old = signal.signal(signal.SIGALRM, expire)
-    signal.alarm(180)
+    # ~26 s on a quiet 2-core machine; 180 s ran out with four training processes beside the suite
+    signal.alarm(360)
     yield
     signal.alarm(0)
     signal.signal(signal.SIGALRM, old)
