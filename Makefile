@@ -18,13 +18,14 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q $(TORCH)
-	$(BIN)/python -m pip install -q -e ".[dev,ray]"
+	$(BIN)/python -m pip install -q -e ".[dev,ray,warp]"
 	touch $(STAMP)
 
 # Two pytest workers: most tests wait on single-threaded process start-up (sweep drivers, workers,
-# servers), so two at a time use the second core (10:31 -> 7:20 on the 2-core machine).
+# servers), so two at a time use the second core (10:31 -> 7:20 on the 2-core machine). loadgroup keeps
+# each xdist_group (the warp parity tests: one kernel compile) on one worker.
 test: install
-	$(BIN)/pytest -q -rs -n 2 -m "not soak"
+	$(BIN)/pytest -q -rs -n 2 --dist loadgroup -m "not soak"
 
 soak: install
 	$(BIN)/pytest -q -rs -m soak
