@@ -120,7 +120,7 @@ def test_the_cycle_finder_finds_function_level_and_package_cycles(tmp_path: Path
 
 def test_caiman_has_no_import_cycle() -> None:
     graph = import_graph(REPO / "caiman")
-    assert len(graph) > 50 and "caiman.sim.env" in graph["caiman.learn.trainer"]
+    assert len(graph) > 50 and "caiman.sim.backend" in graph["caiman.learn.trainer"]
     assert cycles(graph) == []
 
 

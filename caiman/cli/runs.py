@@ -30,11 +30,12 @@ def run(
     """Train one (task, method, seed) into MLflow experiment `adhoc`, resuming it if it exists."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from caiman.orchestrate.execute import LAST_SUCCESS_KEY, check_workdir, execute
+    from caiman.orchestrate.execute import LAST_SUCCESS_KEY, check_backends, check_workdir, execute
     from caiman.orchestrate.expand import resolve_single
     from caiman.track.store import check_reachable
 
     spec = resolve_single(State.catalog(), task, method, seed, profile, parse_set_args(set_ or []))
+    check_backends([spec])
     check_reachable()
     check_workdir()
     last: dict[str, float] = {}
@@ -87,13 +88,14 @@ def sweep(
     seed: SeedOpt = None,
 ) -> None:
     """Run every RunSpec of an experiment: finished ones are skipped, unfinished ones resumed."""
-    from caiman.orchestrate.execute import check_workdir
+    from caiman.orchestrate.execute import check_backends, check_workdir
     from caiman.orchestrate.sweep import run_local
     from caiman.track.store import check_reachable, ensure_experiment
 
     if executor not in ("local", "ray"):
         raise SpecError("--executor", f"unknown executor {executor!r}; allowed: local, ray")
     specs = selected_specs(experiment, profile, set_, task, method, seed)
+    check_backends(specs)
     check_reachable()
     check_workdir()
     # created here, from the catalog this command sees (--catalog too), with the YAML's description
@@ -216,7 +218,7 @@ def transfer(
     gifs: Annotated[bool, typer.Option("--gifs/--no-gifs")] = True,
 ) -> None:
     """Train CAIMAN on TARGET with the residual initialised from `residual-<from>` (and from scratch)."""
-    from caiman.orchestrate.execute import check_workdir
+    from caiman.orchestrate.execute import check_backends, check_workdir
     from caiman.orchestrate.live import LiveTable
     from caiman.orchestrate.sweep import run_local
     from caiman.orchestrate.transfer import residual_hint, transfer_specs
@@ -233,6 +235,7 @@ def transfer(
     specs = transfer_specs(
         State.catalog(), source, target, profile, seed_list, alias, scratch, parse_set_args(set_ or [])
     )
+    check_backends(specs)
     check_reachable()
     check_workdir()
     for spec in {s.residual_alias: s for s in specs if s.residual_from}.values():

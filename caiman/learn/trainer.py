@@ -160,7 +160,7 @@ class Trainer(OnPolicyLoop):
         the copy it pinned, caiman.orchestrate.lowlevel_policy). `on_eval`: see EvalHook."""
         from caiman.learn.dynamics import DynamicsLearner
         from caiman.learn.influence import CAIEstimator
-        from caiman.sim.env import PushEnv
+        from caiman.sim.backend import make_env, torch_device
 
         self.run = run
         self.workdir = Path(workdir)
@@ -177,19 +177,27 @@ class Trainer(OnPolicyLoop):
 
         self.lowlevel_policy = lowlevel_policy
         self.on_eval = on_eval
-        self.env = PushEnv(
+        # train.backend/device: the C PushEnv or MuJoCo Warp's WarpPushEnv (caiman.sim.backend). On
+        # device cuda (UNTESTED: no GPU where this was written) the env, PPO, CAI and the dynamics
+        # learner take the device; the reward terms, noise source and evaluation bookkeeping follow
+        # the tensors they are given
+        self.device = torch.device(torch_device(run.train.device))
+        self.env = make_env(
             run.task,
             run.train.num_envs,
             seed=run.seed,
             nthread=self.nthread,
             lowlevel_policy=self.lowlevel_policy,
+            backend=run.train.backend,
+            device=run.train.device,
         )
         self.obs = self.env.get_observations()
         with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints the models
-            self.alg: PPO = PPO.construct_algorithm(self.obs, self.env, rsl_config(run), "cpu")
+            self.alg: PPO = PPO.construct_algorithm(self.obs, self.env, rsl_config(run), str(self.device))
         self.rewards = RewardComposer(run.method, run.task.hl_dt)
         self.limits = torch.tensor(
-            [run.task.command_limits.vx, run.task.command_limits.vy, run.task.command_limits.wz]
+            [run.task.command_limits.vx, run.task.command_limits.vy, run.task.command_limits.wz],
+            device=self.device,
         )
 
         self.dynamics = None
@@ -201,6 +209,7 @@ class Trainer(OnPolicyLoop):
                 dt=run.task.hl_dt,
                 eps_p=run.method.eps_p,
                 seed=run.seed,
+                device=self.device,
             )
             if residual_init is not None:
                 self.dynamics.load_model(residual_init)
@@ -210,13 +219,14 @@ class Trainer(OnPolicyLoop):
                 deviation=run.method.action_deviation,
                 sigma=run.method.sigma,
                 seed=run.seed,
+                device=self.device,
             )
         self.noise = self._noise_source()
         # the previous raw actions, when the action-rate penalty is on them (else it reads the
         # previous clipped command from the observation)
         self.prev_actions: torch.Tensor | None = None
         if run.train.action.rate_penalty_on == "action":
-            self.prev_actions = torch.zeros(run.train.num_envs, self.env.num_actions)
+            self.prev_actions = torch.zeros(run.train.num_envs, self.env.num_actions, device=self.device)
         self._init_loop()
         self.evals: list[tuple[int, float]] = []
         self.episode_success: list[float] = []
@@ -262,7 +272,7 @@ class Trainer(OnPolicyLoop):
         the evaluation at iteration 0."""
         g = torch.Generator().manual_seed(self.run.seed)
         n, length = self.env.num_envs, int(self.env.max_episode_length)
-        self.env.episode_length_buf[:] = torch.randint(0, length, (n,), generator=g)
+        self.env.episode_length_buf[:] = torch.randint(0, length, (n,), generator=g).to(self.device)
         self._evaluate()
 
     def _before_iteration(self) -> None:
@@ -365,6 +375,8 @@ class Trainer(OnPolicyLoop):
             min(t.eval_num_envs, t.eval_episodes),
             seed=eval_seed(self.run.seed),
             lowlevel_policy=self.lowlevel_policy,
+            backend=t.backend,
+            device=t.device,
         )
         self.alg.train_mode()
         self.evals.append((self.iteration, float(result.success_rate)))

@@ -36,12 +36,29 @@ def eval_gif_hook(spec: RunSpec, tracker: RunTracker, lowlevel_policy: Go2Policy
         from caiman.sim.evaluate import eval_seed
         from caiman.sim.render import render_rollout  # sets MUJOCO_GL; only when GIFs are on
 
+        # rendering stays on the C backend (render.py reads PushEnv's MjData) whatever train.backend
+        # is: the GIF only visualises the policy. A policy on cuda (untested) sees the C env's CPU
+        # observations moved to its device, and hands back CPU commands.
+        if spec.train.device != "cpu":
+            policy = _on_host(policy, spec.train.device)
         with tempfile.TemporaryDirectory() as tmp:
             gif = Path(tmp) / f"eval_{iteration:05d}.gif"
             render_rollout(spec.task, policy, gif, seed=eval_seed(spec.seed), lowlevel_policy=lowlevel_policy)
             tracker.log_artifact(gif, "eval")
 
     return on_eval
+
+
+def _on_host(policy: Callable, device: str) -> Callable:
+    """`policy` on device-`device` tensors as a policy of CPU observations and commands."""
+    from caiman.sim.backend import torch_device
+
+    target = torch_device(device)
+
+    def act(obs):
+        return policy(obs.to(target)).cpu()
+
+    return act
 
 
 def finish_run(tracker: RunTracker, trainer: Trainer) -> None:

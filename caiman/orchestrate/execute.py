@@ -47,6 +47,15 @@ def check_workdir() -> Path:
     return root
 
 
+def check_backends(specs: list[RunSpec]) -> None:
+    """Every spec's train.backend and train.device usable on this machine (the warp extra, a CUDA
+    GPU); else a SpecError naming the field. Called before any MLflow run is created."""
+    from caiman.sim.backend import check_available
+
+    for backend, device in sorted({(s.train.backend, s.train.device) for s in specs}):
+        check_available(backend, device)
+
+
 @dataclass
 class RunOutcome:
     hash: str
@@ -90,6 +99,7 @@ def execute(
 
         fresh_residual = resolve_residual(spec.residual_from, spec.residual_alias)
     check_workdir()
+    check_backends([spec])
     tracker = RunTracker.open(spec, exp_id, existing=existing)
     try:
         workdir = run_workdir(spec.hash, tracker.run_id)

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from caiman.sim.env import PushEnv
+from caiman.sim.backend import make_env
 from caiman.spec import TaskSpec
 
 if TYPE_CHECKING:
@@ -43,6 +43,8 @@ def evaluate(
     seed: int,
     nthread: int | None = None,
     lowlevel_policy: Go2Policy | None = None,
+    backend: str = "mujoco",
+    device: str = "cpu",
 ) -> EvalResult:
     """Run `policy` for `episodes` full episodes on `num_envs` parallel envs (fewer if episodes is smaller).
 
@@ -50,12 +52,13 @@ def evaluate(
     training. Success is the object-target distance below task.success_threshold at the last step;
     an episode ended early by an instability counts as a failure, with its last finite distance.
     `lowlevel_policy`: the Go2's LL policy, loaded by the caller (see caiman.sim.lowlevel.factory).
+    `backend`, `device`: the run's train.backend and train.device (caiman.sim.backend.make_env).
     """
     if episodes <= 0:
         raise ValueError("episodes must be > 0")
     n = min(num_envs, episodes)
     quota = math.ceil(episodes / n)
-    env = PushEnv(task, n, seed, nthread=nthread, lowlevel_policy=lowlevel_policy)
+    env = make_env(task, n, seed, nthread, lowlevel_policy, backend=backend, device=device)
     dist = np.full((quota, n), np.nan)
     success = np.zeros((quota, n), bool)
     count = np.zeros(n, np.int64)

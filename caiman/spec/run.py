@@ -57,6 +57,24 @@ class RunSpec(Strict):
         return self
 
     @model_validator(mode="after")
+    def _backend_fits(self) -> RunSpec:
+        """The physics backend and device against the task (a SpecError naming the field: the rule
+        spans train and task, so it is checked once every layer is applied)."""
+        source = f"{self.experiment}: {self.task.name} x {self.method.name}"
+        t = self.train
+        if t.backend == "warp" and self.task.robot != "planar":
+            raise SpecError(
+                source,
+                f"warp runs the planar robot only, not {self.task.robot!r}; allowed for this task: mujoco",
+                "train.backend",
+            )
+        if t.device == "cuda" and t.backend != "warp":
+            raise SpecError(
+                source, f"cuda needs train.backend warp, not {t.backend!r}; allowed: cpu", "train.device"
+            )
+        return self
+
+    @model_validator(mode="after")
     def _fits_in_memory(self) -> RunSpec:
         """The whole run's estimate (the task's robot and walls, the method's CAI and replay buffer):
         a SpecError naming the run, since no single field or file is at fault."""

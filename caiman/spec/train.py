@@ -160,8 +160,23 @@ class TrainSpec(Strict):
     policy: NetworkSpec = Field(default_factory=NetworkSpec)
     action: ActionSpec = Field(default_factory=ActionSpec)
     dynamics: DynamicsTrainSpec = Field(default_factory=DynamicsTrainSpec)
+    backend: Literal["mujoco", "warp"] = Field(
+        default="mujoco",
+        description="physics backend of the training and evaluation envs: mujoco (MuJoCo's C library, "
+        "batched on CPU threads) or warp (MuJoCo Warp, float32, the planar robot only; needs the warp "
+        "extra). Evaluation GIFs are always rendered with mujoco",
+    )
+    device: Literal["cpu", "cuda"] = Field(
+        default="cpu",
+        description="torch/warp device of the envs, PPO, CAI and the dynamics learner: cuda needs "
+        "backend warp and a CUDA GPU (untested)",
+    )
 
-    hash_neutral: ClassVar[dict[str, Any]] = {"action": {"bound": "clip", "rate_penalty_on": "command"}}
+    hash_neutral: ClassVar[dict[str, Any]] = {
+        "action": {"bound": "clip", "rate_penalty_on": "command"},
+        "backend": "mujoco",
+        "device": "cpu",
+    }
 
     @model_validator(mode="after")
     def _fits_in_memory(self) -> TrainSpec:

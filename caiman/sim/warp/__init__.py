@@ -1,6 +1,7 @@
 """The MuJoCo Warp backend: env (WarpPushEnv, PushEnv's batched pushing task on one `mujoco_warp` Data of
 N worlds) and runtime (warp itself: kernel cache, sizes, per-world model fields). Needs the `warp`
-extra; nothing else in caiman imports this package.
+extra; only caiman.sim.backend.make_env imports this package, inside the function, when a run's
+train.backend is warp (the trainer's env and its evaluations; evaluation GIFs stay on the C backend).
 
 The same task, the same interface and the same episode logic as caiman.sim.env.PushEnv (planar robot
 only): initial states from caiman.sim.spawn.sample_initial with the numpy Generator PushEnv seeds
