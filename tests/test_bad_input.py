@@ -113,7 +113,12 @@ CASES = [
         {},
         ["experiment 'paper-fig5'", "unknown experiment", "paper-fig4"],
     ),
-    ("unknown profile", ["sweep", "smoke", "--profile", "quick"], {}, ["--profile", "known: paper, smoke"]),
+    (
+        "unknown profile",
+        ["sweep", "smoke", "--profile", "quick"],
+        {},
+        ["--profile", "known: paper, paper-gpu, smoke"],
+    ),
     (
         "unknown seed filter",
         ["sweep", "smoke", "--seed", "7"],

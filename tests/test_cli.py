@@ -178,7 +178,7 @@ BAD_CASES = [
         "unknown profile",
         {},
         ["show", "smoke", "--profile", "huge"],
-        ["--profile", "unknown profile 'huge'", "known: paper, smoke"],
+        ["--profile", "unknown profile 'huge'", "known: paper, paper-gpu, smoke"],
     ),
     ("unknown option", {}, ["show", "smoke", "--frobnicate"], ["No such option"]),
     (

@@ -156,3 +156,49 @@ def test_a_warp_run_resumes_bit_identically(tmp_path: Path, catalog: Catalog) ->
     Trainer(spec, tmp_path / "b", sink=cut, nthread=1).train()
     assert [it for it, _ in cut.rows] == [it for it, _ in full.rows] == list(range(0, 3))
     assert _strip(cut.rows) == _strip(full.rows)
+
+
+def test_the_paper_gpu_profile_is_the_paper_budget_at_4096_envs_on_cuda(catalog: Catalog) -> None:
+    """paper-gpu changes the env count, the backend and the device; everything else is `paper`'s."""
+    gpu = resolve_single(catalog, "single_wall", "caiman", 0, "paper-gpu")
+    paper = resolve_single(catalog, "single_wall", "caiman", 0, "paper")
+    assert (gpu.train.num_envs, gpu.train.backend, gpu.train.device) == (4096, "warp", "cuda")
+    assert gpu.train.eval_num_envs == 800 and gpu.train.eval_episodes == paper.train.eval_episodes == 800
+    same = gpu.train.model_copy(
+        update={
+            "num_envs": paper.train.num_envs,
+            "eval_num_envs": paper.train.eval_num_envs,
+            "backend": "mujoco",
+            "device": "cpu",
+        }
+    )
+    assert same == paper.train and gpu.task == paper.task and gpu.method == paper.method
+
+
+def test_a_paper_gpu_sweep_without_a_gpu_is_one_line_and_no_run(cli, store: Path) -> None:
+    if torch.cuda.is_available():
+        pytest.skip("a CUDA GPU is visible")
+    res = cli("sweep", "paper-fig4", "--profile", "paper-gpu", "--no-gifs")
+    assert res.code == 2, (res.out, res.err)
+    lines = res.err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.err, res.err
+    assert "train.device" in lines[0] and "cuda needs a CUDA GPU" in lines[0], lines[0]
+    assert _all_runs() == [] and not list(store.glob("**/checkpoint*"))
+
+
+def test_bench_env_warp_reports_the_warp_env_beside_the_c_env(cli) -> None:
+    import json
+
+    from caiman.bench.env_warp import WARP_KEYS, bench_env_warp
+
+    res = bench_env_warp([8], Catalog().task("single_object"), seconds=0.05, repeats=1, nthread=1)["8"]
+    assert set(res) == set(WARP_KEYS)
+    assert res["env_hl_steps_per_s"] > 0 and res["raw_hl_steps_per_s"] > 0 and res["c_env_hl_steps_per_s"] > 0
+    assert res["env_over_raw"] == pytest.approx(res["env_hl_steps_per_s"] / res["raw_hl_steps_per_s"])
+    assert res["warp_over_c"] == pytest.approx(res["env_hl_steps_per_s"] / res["c_env_hl_steps_per_s"])
+    out = cli("bench", "env", "--backend", "warp", "--num-envs", "4", "--json")
+    assert out.code == 0, out.err
+    assert set(json.loads(out.out)["4"]) == set(WARP_KEYS)
+    bad = cli("bench", "env", "--backend", "mujoco", "--device", "cuda")
+    assert bad.code == 2 and len(bad.err.strip().splitlines()) == 1, bad.err
+    assert "--device" in bad.err

@@ -19,13 +19,30 @@ def bench_env_cmd(
     num_envs: Annotated[str, typer.Option("--num-envs", help="comma-separated env counts")] = "64,256,1024",
     as_json: Annotated[bool, typer.Option("--json", help="one JSON object")] = False,
     task: Annotated[str, typer.Option("--task")] = "single_object",
+    backend: Annotated[str, typer.Option("--backend", help="mujoco | warp")] = "mujoco",
+    device: Annotated[str, typer.Option("--device", help="cpu | cuda (warp only)")] = "cpu",
 ) -> None:
-    """HL steps/s of the env, of raw batched physics and of a naive per-env loop; their ratios."""
+    """HL steps/s of the env, of raw batched physics and of a naive per-env loop; their ratios.
+    With --backend warp: the MuJoCo Warp env and its physics on --device, beside the C env."""
     import json
 
+    from caiman.sim.backend import check_available
+
+    check_available(
+        backend, device, ("--backend", "--device")
+    )  # unknown names, a missing extra or GPU: one line
+    counts, spec = _int_list(num_envs, "--num-envs"), State.catalog().task(task)
+    if backend == "warp":
+        from caiman.bench.env_warp import bench_env_warp, format_bench_warp
+
+        result = bench_env_warp(counts, spec, device=device)
+        typer.echo(json.dumps(result, sort_keys=True) if as_json else format_bench_warp(result, device))
+        return
+    if device != "cpu":
+        raise SpecError("--device", "cuda needs --backend warp; allowed with mujoco: cpu")
     from caiman.bench.env import bench_env, format_bench
 
-    result = bench_env(_int_list(num_envs, "--num-envs"), task=State.catalog().task(task))
+    result = bench_env(counts, task=spec)
     typer.echo(json.dumps(result, sort_keys=True) if as_json else format_bench(result))
 
 

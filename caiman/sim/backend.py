@@ -22,17 +22,23 @@ BACKENDS = ("mujoco", "warp")
 DEVICES = ("cpu", "cuda")
 
 
-def check_available(backend: str = "mujoco", device: str = "cpu") -> None:
+def check_available(
+    backend: str = "mujoco",
+    device: str = "cpu",
+    fields: tuple[str, str] = ("train.backend", "train.device"),
+) -> None:
     """What the spec cannot know: whether this machine has the warp extra and a CUDA GPU. A SpecError
-    naming the field otherwise; called before any MLflow run is created, and by `make_env`."""
+    naming the field (`fields`: the backend's and the device's names, a CLI's options say theirs)
+    otherwise; called before any MLflow run is created, and by `make_env`."""
+    bfield, dfield = fields
     if backend not in BACKENDS:
-        raise SpecError("train.backend", f"unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}")
+        raise SpecError(bfield, f"unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}")
     if device not in DEVICES:
-        raise SpecError("train.device", f"unknown device {device!r}; allowed: {', '.join(DEVICES)}")
+        raise SpecError(dfield, f"unknown device {device!r}; allowed: {', '.join(DEVICES)}")
     if backend == "warp" and importlib.util.find_spec("mujoco_warp") is None:
-        raise SpecError("train.backend", "warp needs the warp extra: pip install -e .[warp]")
+        raise SpecError(bfield, "warp needs the warp extra: pip install -e .[warp]")
     if device == "cuda" and not torch.cuda.is_available():
-        raise SpecError("train.device", "cuda needs a CUDA GPU; none is visible (allowed here: cpu)")
+        raise SpecError(dfield, "cuda needs a CUDA GPU; none is visible (allowed here: cpu)")
 
 
 def torch_device(device: str = "cpu") -> str:

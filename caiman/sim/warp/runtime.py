@@ -20,7 +20,11 @@ if (
 ):
     wp.config.kernel_cache_dir = str(_REPO / ".cache" / "warp")  # warp adds its version: .cache/warp/1.20.1
 
-import mujoco_warp as mjw  # noqa: E402  (after the cache location is set)
+# no start-up banner or line per cached kernel module on stdout (`--json` output stays JSON);
+# warnings and errors still print
+wp.config.log_level = wp.LOG_WARNING
+
+import mujoco_warp as mjw  # noqa: E402  (after the cache location and log level are set)
 
 # overflows that drop contacts or constraint rows: the world's physics is wrong from then on
 _BAD_OVERFLOW = sum(
