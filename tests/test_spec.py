@@ -7,6 +7,7 @@ import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -96,6 +97,24 @@ def test_other_experiments_expand(catalog: Catalog) -> None:
     assert len(smoke) == 12 and {r.profile for r in smoke} == {"smoke"}
     assert {r.task.name for r in smoke} == {"single_object", "single_wall"}
     assert all(r.train.iterations < 50 and r.train.num_envs <= 32 for r in smoke)
+
+
+@pytest.mark.parametrize(
+    "rung", sorted(p.name for p in (Path(__file__).parents[1] / "experiments" / "diagnosis").glob("*.yaml"))
+)
+def test_every_diagnosis_rung_expands_to_three_seeds_per_arm(catalog: Catalog, rung: str) -> None:
+    """A rung is arms x 3 seeds at one budget: distinct runs, every arm with the same seeds and
+    iterations per task (the ladder's rule: the same budget for every arm)."""
+    runs = expand(catalog, str(Path(__file__).parents[1] / "experiments" / "diagnosis" / rung))
+    assert len({r.hash for r in runs}) == len(runs)
+    arms: dict[tuple, set] = {}
+    for r in runs:
+        arms.setdefault((r.task.name, r.variant), set()).add(r.seed)
+    assert all(len(seeds) >= 3 for seeds in arms.values()), arms
+    for task in {t for t, _ in arms}:
+        same = [r for r in runs if r.task.name == task]
+        assert len({r.train.iterations for r in same}) == 1
+        assert len({(r.train.num_envs, r.train.eval_interval, r.train.eval_episodes) for r in same}) == 1
 
 
 def test_profiles_change_budgets_not_identity(catalog: Catalog) -> None:
