@@ -260,8 +260,11 @@ class OnPolicyLoop:
     # ------------------------------------------------------------------ state
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to continue bit-identically: models, optimisers, RNGs, env, pending metrics."""
-        return {
+        """Everything needed to continue bit-identically: models, optimisers, RNGs, env, pending metrics.
+
+        On a GPU the policy samples from the CUDA generators, so their states are kept too
+        ("cuda_rng", only then: CPU checkpoints keep their keys)."""
+        state = {
             "iteration": self.iteration,
             "spec_hash": self.spec_hash,
             "alg": self.alg.save(),
@@ -271,6 +274,9 @@ class OnPolicyLoop:
             "pending": list(self.pending),
             **self._extra_state(),
         }
+        if torch.cuda.is_available() and torch.cuda.is_initialized():
+            state["cuda_rng"] = torch.cuda.get_rng_state_all()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if state["spec_hash"] != self.spec_hash:
@@ -281,6 +287,8 @@ class OnPolicyLoop:
         self.env.load_state_dict(state["env"])
         self.obs = self.env.get_observations()  # the env state holds the current observations
         torch.set_rng_state(state["torch_rng"])
+        if "cuda_rng" in state and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state["cuda_rng"])
         self.iteration = int(state["iteration"])
         self.pending = list(state["pending"])
 
