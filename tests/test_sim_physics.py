@@ -102,8 +102,12 @@ def test_a_wall_stops_the_box() -> None:
     assert abs(env.lowlevel.velocity()[0][0, 0]) < 0.02  # the robot is stopped too
 
 
-def test_cart_moves_more_easily_along_its_wheels_than_sideways() -> None:
-    env = PushEnv(nominal("cart"), 2, seed=0, nthread=1)
+@pytest.mark.parametrize("rolling, factor", [(None, 2.5), (0.03, 8.0)], ids=["as-committed", "rolling-0.03"])
+def test_cart_moves_more_easily_along_its_wheels_than_sideways(rolling, factor) -> None:
+    # the push force along the wheels is rolling resistance, across them Coulomb friction (mu 0.8):
+    # measured 2.85x at the task's rolling friction 0.17, 8x and more at 0.03
+    obj = {} if rolling is None else {"rolling_friction": rolling}
+    env = PushEnv(nominal("cart", **obj), 2, seed=0, nthread=1)
     # env 0 pushes the cart along its axis, env 1 against its flank
     env.place([0, 1], robot=np.array([0.6, 0.0, 0.0]), obj=np.array([[1.5, 0.0, 0.0], [1.5, 0.0, np.pi / 2]]))
     cols = env.sensor_columns("robot_force_x")
@@ -112,13 +116,15 @@ def test_cart_moves_more_easily_along_its_wheels_than_sideways() -> None:
         run(env, [0.5, 0.0, 0.0], 1)
         forces.append(env.last_samples[:, :, cols].mean(axis=(1, 2)))
     along, sideways = np.mean(forces[-6:], axis=0)
-    assert sideways > 8 * along
-    # coasting: from 1 m/s the cart rolls about v^2 / (2 rho g) = 1.7 m along its axis, a few cm sideways
+    assert sideways > factor * along
+    # coasting: from 1 m/s the cart rolls about v^2 / (2 rho g) along its axis (0.30 m at the task's
+    # rho 0.17, 1.7 m at 0.03), less sideways
     env.place([0, 1], robot=FAR, obj=np.array([[1.5, 0.0, 0.0], [1.5, 0.0, 0.0]]))
     env._qvel[0, 3], env._qvel[1, 4] = 1.0, 1.0
     run(env, [0.0, 0.0, 0.0], 25)
     x, y = env.object_pose()[0, 0] - 1.5, env.object_pose()[1, 1]
-    assert 1.4 < x < 2.0
+    rho = env.task.object.rolling_friction
+    assert x == pytest.approx(1.0 / (2 * rho * scene.GRAVITY), rel=0.15)
     assert y < 0.5 * x
 
 

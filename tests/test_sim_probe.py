@@ -5,11 +5,13 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import torch
 
 from caiman.catalog import Catalog
+from caiman.sim import scene
 from caiman.sim.env import PushEnv
-from caiman.sim.probe import RandomDirectionPusher, episode_outcomes, probe_task
+from caiman.sim.probe import RandomDirectionPusher, episode_outcomes, probe_task, release_distance
 
 
 def test_random_direction_pusher_pushes_in_changing_directions() -> None:
@@ -58,6 +60,20 @@ def test_cli_probe_json_has_the_keys(cli) -> None:
     res = cli("probe", "task", "single_object", "--json", "--batch", "16", "--max-episodes", "16")
     assert res.code == 0, res.err
     data = json.loads(res.out)
-    assert {"scripted_success", "discovery_rate", "straight_success"} <= set(data)
+    assert {"scripted_success", "discovery_rate", "straight_success", "release_distance"} <= set(data)
+    assert data["release_distance"] < data["success_threshold"] == 0.3
     bad = cli("probe", "task", "single_object", "--set", "method.sigma=0.1")
     assert bad.code == 2 and "task.* overrides only" in bad.err
+
+
+def test_release_distance_is_the_longest_coast_over_the_randomisation() -> None:
+    """A box launched at 1 m/s stops after v^2 / (2 mu g), longest at the lowest friction of its
+    range; the cart rolls v^2 / (2 rho g); both are read against the success threshold."""
+    box = Catalog().task("single_object")
+    mu_low = min(box.randomization.object_friction)
+    v = box.command_limits.vx
+    assert release_distance(box, 1) == pytest.approx(v**2 / (2 * mu_low * scene.GRAVITY), rel=0.05)
+    cart = Catalog().task("cart")
+    assert release_distance(cart, 1) <= cart.success_threshold  # the coasting rule, as committed
+    rolling = cart.model_copy(update={"object": cart.object.model_copy(update={"rolling_friction": 0.03})})
+    assert release_distance(rolling, 1) == pytest.approx(v**2 / (2 * 0.03 * scene.GRAVITY), rel=0.1)

@@ -15,7 +15,13 @@ from .tracking import run_cli
 
 COMMITTED = ("paper-fig4", "paper-cart", "paper-transfer")
 CSVS = ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv", "export.json")
-LEGACY = "--set task.object.ground_friction=axis_aligned"
+_FRICTION = "--set task.object.ground_friction=axis_aligned"
+# the overrides each committed export records (export.json): the physics of its time
+LEGACY = {
+    "paper-fig4": _FRICTION,
+    "paper-cart": f"{_FRICTION} --set task.object.rolling_friction=0.03",
+    "paper-transfer": _FRICTION,
+}
 
 
 def fresh_clone(folder: Path, monkeypatch) -> Path:
@@ -42,7 +48,7 @@ def test_report_all_on_a_fresh_clone_rebuilds_the_committed_reports(tmp_path, mo
     assert f"store: {store} (no such file: read as empty, not created)" in res.err
     lines = res.out.splitlines()
     for name in COMMITTED:
-        assert f"{name}: from the export reports/{name}/histories.csv with {LEGACY}" in lines, res.out
+        assert f"{name}: from the export reports/{name}/histories.csv with {LEGACY[name]}" in lines, res.out
         built = next(line for line in lines if line.startswith(f"{name} [paper]: "))
         done, expected = built.split(": ")[1].split()[0].split("/")
         assert done == expected, built
@@ -50,7 +56,7 @@ def test_report_all_on_a_fresh_clone_rebuilds_the_committed_reports(tmp_path, mo
             got = (tmp_path / "reports" / name / item).read_bytes()
             assert got == (REPO / "reports" / name / item).read_bytes(), f"{name}/{item}"
         readme = (tmp_path / "reports" / name / "README.md").read_text()
-        assert f"--from-export reports/{name}/histories.csv {LEGACY}" in readme
+        assert f"--from-export reports/{name}/histories.csv {LEGACY[name]}" in readme
         assert f"source: exported histories reports/{name}/histories.csv." in readme
     assert f"smoke: no runs in {store} and no histories.csv to rebuild from" in lines
     assert (tmp_path / "reports" / "paper-fig4" / "cai_contact.png").is_file()
@@ -73,7 +79,7 @@ def test_from_export_without_the_recorded_overrides_says_so(tmp_path, monkeypatc
     res = run_cli("report", "paper-transfer", "--from-export", str(export), "--out", "plain")
     assert res.code == 0, res.err
     assert "paper-transfer [paper]: 0/6 runs finished -> plain" in res.out
-    assert f"export.json beside the export records {LEGACY}" in res.out
+    assert f"export.json beside the export records {LEGACY['paper-transfer']}" in res.out
     assert "store:" not in res.err  # it read no store
     assert not (tmp_path / "mlflow.db").exists()
 

@@ -9,6 +9,12 @@ Three scripted policies run on the real env (domain randomisation on, as in trai
   the sparse reward yet. Its discovery rate is the share of HL steps at which the object is within
   eps_s of the target: how often the task reward is seen by undirected pushing.
 
+- release: the object alone (robot and walls out of the way), launched along its own x axis (a
+  cart's rolling axis) at the robot's top forward speed (command_limits.vx) and left to coast; its
+  release distance is how far it travels, the longest over the corners of the mass and friction
+  randomisation. The robot can push but not pull or brake, so an object that coasts farther than
+  the success threshold after a push at the target cannot be left there by pushing alone.
+
 Each estimate runs batches of episodes until its relative standard error is at most `rel_error`
 (or `max_episodes` are spent; the error reached is reported either way). A rate's error is taken
 over episodes (the mean of per-episode step shares), since the steps of one episode are correlated.
@@ -76,6 +82,9 @@ class TaskProbe:
     scripted_success: float
     straight_success: float | None  # None: the task has no walls
     discovery_rate: float
+    release_distance: float  # m, the longest coast over the randomisation's corners
+    release_speed: float  # m/s, the launch speed (command_limits.vx)
+    success_threshold: float  # m, the task's eps_s, which release_distance is read against
     scripted: Estimate
     straight: Estimate | None
     discovery: Estimate
@@ -156,6 +165,37 @@ def _estimate(
             return Estimate(float(allv.mean()), err, len(allv))
 
 
+RELEASE_MAX_S = 15.0  # coasting is cut off after this long (an object still moving counts as inf)
+
+
+def release_distance(
+    task: TaskSpec, nthread: int | None = None, lowlevel_policy: Go2Policy | None = None
+) -> float:
+    """How far the object coasts after a launch at command_limits.vx along its own x axis, alone in
+    the scene; the longest over the nominal parameters and the corners of the mass x friction
+    randomisation (m). inf if it is still moving after RELEASE_MAX_S."""
+    r = task.randomization
+    masses = sorted({task.object.mass, *(r.object_mass or ())})
+    frictions = sorted({task.object.friction, *(r.object_friction or ())})
+    combos = np.array([(m, mu) for m in masses for mu in frictions])
+    n = len(combos)
+    env = PushEnv(
+        task.model_copy(update={"walls": []}), n, 0, nthread=nthread, lowlevel_policy=lowlevel_policy
+    )
+    ids = np.arange(n)
+    env._apply_object_params(ids, combos[:, 0], combos[:, 1])
+    start = np.array([0.0, 0.0, 0.0])
+    env.place(ids, robot=np.array([-4.0, 4.0, 0.0]), obj=start)
+    env._qvel[:, env._ov] = [task.command_limits.vx, 0.0, 0.0]
+    stop = torch.zeros(n, 3)
+    for _ in range(round(RELEASE_MAX_S / task.hl_dt)):
+        env.step(stop)
+        if np.abs(env._qvel[:, env._ov]).max() < 1e-4:
+            p = env.object_pose()
+            return float(np.hypot(p[:, 0] - start[0], p[:, 1] - start[1]).max())
+    return math.inf
+
+
 def probe_task(
     task: TaskSpec,
     rel_error: float = 0.1,
@@ -181,6 +221,9 @@ def probe_task(
         scripted.value,
         None if straight is None else straight.value,
         discovery.value,
+        release_distance(task, nthread, lowlevel_policy),
+        task.command_limits.vx,
+        task.success_threshold,
         scripted,
         straight,
         discovery,
@@ -199,4 +242,9 @@ def format_probe(probe: TaskProbe) -> str:
     if probe.straight is not None:
         lines.append(line("wall-blind pusher", probe.straight, "success (walls block it when ~0)"))
     lines.append(line("random direction", probe.discovery, "of steps at the target (discovery rate)"))
+    verdict = "within" if probe.release_distance <= probe.success_threshold else "beyond"
+    lines.append(
+        f"  {'release':<18}{probe.release_distance:.3f} m coasting after a {probe.release_speed:g} m/s push "
+        f"({verdict} the {probe.success_threshold:g} m success threshold)"
+    )
     return "\n".join(lines)

@@ -4,7 +4,9 @@
 # the cart (rho). The bonus w2 r_CAI = (w2b + max(0, r - alpha1) / alpha2) r grows ~ r^2 / alpha2, so
 # a model rho times smaller pays ~rho^2 less. Arms, CAIMAN with E1's action handling (L*tanh mean,
 # initial std 0.5) on single_object (the calibration task) and the cart, 3 seeds, the paper budget:
-#   control         the method as it is (on single_object: E2's tanh-std05 runs, the same specs)
+#   control         the method as it is (on single_object: E2's tanh-std05 runs, the same specs; the
+#                   cart with its adopted rolling friction 0.17, registry/tasks/cart.yaml, as every
+#                   cart arm here)
 #   alpha-rescaled  alpha1 x rho, alpha2 x rho^2: the bonus of a state whose CAI is rho times the
 #                   prior's equals the prior's (box rho 0.38: 4.56e-5 / 2.166e-7; cart rho 0.25:
 #                   3.0e-5 / 9.375e-8)

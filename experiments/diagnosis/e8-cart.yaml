@@ -4,7 +4,8 @@
 # 0.2), the box (mu 0.4) 0.13 m, while success needs the object within eps_s of the target when the
 # episode ends. The paper gives the cart's wheels, not their rolling resistance. Arms, CAIMAN with
 # E1's action handling (L*tanh mean, initial std 0.5) on the cart, 3 seeds, the paper budget:
-#   tanh-std05    the cart as committed (rolling_friction 0.03; E6's control, the same specs)
+#   tanh-std05    the cart as it was committed then (rolling_friction 0.03, pinned here since the cart
+#                 task adopted 0.17 by the coasting rule in registry/tasks/cart.yaml)
 #   rolling-0.1   rolling_friction 0.1: a 1 m/s release rolls 0.50 m
 # Success "at any step" instead of at the episode's end is not an arm: the paper defines success at
 # the episode's end, and the evaluation's final distance is logged (eval/final_distance) to read
@@ -22,6 +23,7 @@ groups:
   - tasks: [cart]
     methods: [caiman]
     variant: tanh-std05
+    set: {task.object.rolling_friction: 0.03}
   - tasks: [cart]
     methods: [caiman]
     variant: rolling-0.1

@@ -6,6 +6,17 @@
 # Layout rule (diagnosis rung E3, reports/diagnosis/README.md), the same for every task and method:
 # the scripted pusher (caiman/sim/scripted.py) solves >= 90 % of 20 s episodes. Measured with `caiman probe task cart`,
 # 128 episodes of seed 0 (isotropic friction): scripted 0.98.
+#
+# Coasting rule (diagnosis rung E8), the same for every object: the robot can push but not pull or
+# brake, so an object pushed at the robot's top forward speed (command_limits.vx, 1 m/s) and released
+# must come to rest within the success threshold (0.3 m), or pushing it to the target cannot leave it
+# there when the episode ends. `caiman probe task` reports it as the release distance (the longest over
+# the corners of the mass and friction randomisation). The paper gives the cart's wheels, not their
+# rolling resistance; rolling_friction is the smallest value, in steps of 0.01, that meets the rule,
+# measured 2026-12-18 (release distance in m): 0.03 (the value before) 1.695, 0.10 0.505, 0.15 0.335,
+# 0.16 0.313, 0.17 0.295. The box meets the rule as it is (0.169 m at its lowest friction, 0.3).
+# E8 measured why it matters: at 0.03 CAIMAN ends 0.145 mean final success, at 0.1 0.877 (that
+# comparison decided that a rule was needed, not the value).
 description: Push a cart with two fixed wheels and two casters to a fixed target.
 robot: planar
 object:
@@ -13,7 +24,7 @@ object:
   size: [0.55, 0.55, 0.5]
   mass: 5.5
   friction: 0.8
-  rolling_friction: 0.03
+  rolling_friction: 0.17   # coasting rule above (was 0.03)
 target: {kind: fixed, xy: [4.0, 0.0]}
 robot_init: {x: [-0.5, 0.5], y: [-0.5, 0.5], yaw: [-3.14159, 3.14159]}
 object_init: {x: [1.3, 1.7], y: [-0.3, 0.3], yaw: [-0.4, 0.4]}
