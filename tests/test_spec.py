@@ -174,6 +174,8 @@ def _perturbed(value):
             "axis_aligned",
             "action",
             "default",
+            "clip",
+            "warp",
         ]
         return [value + "x", *[a for a in alternatives if a != value]]
     if isinstance(value, list):
