@@ -58,6 +58,16 @@ def calls_per_second(fn, seconds: float, min_calls: int = 3) -> float:
             return calls / dt
 
 
+def interleaved_rates(runs: dict, seconds: float, repeats: int) -> dict[str, list[float]]:
+    """Calls per second of each named function, measured `repeats` times in turn (so that load from
+    other processes hits all alike)."""
+    rates: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(repeats):
+        for name, fn in runs.items():
+            rates[name].append(calls_per_second(fn, seconds))
+    return rates
+
+
 class _Naive:
     """A gymnasium-style vector env: a Python loop over one MjData per env."""
 
@@ -175,10 +185,7 @@ def _bench_one(
         runs["env_1thread"] = run_env1
     for fn in runs.values():  # warm-up
         fn()
-    rates: dict[str, list[float]] = {name: [] for name in runs}
-    for _ in range(repeats):
-        for name, fn in runs.items():
-            rates[name].append(calls_per_second(fn, seconds))
+    rates = interleaved_rates(runs, seconds, repeats)
     if nthread == 1:  # the env itself runs on one thread
         rates["env_1thread"] = rates["env"]
     return rates

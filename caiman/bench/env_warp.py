@@ -19,7 +19,7 @@ import time
 
 import torch
 
-from caiman.bench.env import calls_per_second, random_commands
+from caiman.bench.env import interleaved_rates, random_commands
 from caiman.sim.backend import check_available, torch_device
 from caiman.sim.env import PushEnv
 from caiman.spec import TaskSpec
@@ -86,11 +86,7 @@ def _rates(wenv, cenv: PushEnv, task: TaskSpec, seconds: float, repeats: int, se
     for fn in runs.values():  # warm-up: the first env step captures the graph (and compiles)
         fn()
     build_s = time.perf_counter() - t0
-    rates: dict[str, list[float]] = {name: [] for name in runs}
-    for _ in range(repeats):
-        for name, fn in runs.items():
-            rates[name].append(calls_per_second(fn, seconds))
-    return rates, build_s
+    return interleaved_rates(runs, seconds, repeats), build_s
 
 
 def format_bench_warp(results: dict[str, dict[str, float]], device: str) -> str:
