@@ -173,14 +173,16 @@ def test_workers_do_not_outlive_a_sigkilled_driver(tmp_path: Path, monkeypatch) 
         for w in workers:
             if _alive(w):
                 os.kill(w, signal.SIGKILL)
+    from caiman.learn.checkpoint import load_checkpoint
     from caiman.track.query import experiment_runs
 
     stopped = list(experiment_runs("faults").itertuples())
-    assert {r.status for r in stopped} == {"FAILED"} and all(r.iteration < LONG for r in stopped)
-    rerun = _sweep(cmd, "--retries", "0")
-    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
-    runs = assert_sweep_complete("faults", iterations=LONG, eval_interval=LONG_EVAL)
-    assert {r.run_id for r in runs} == {r.run_id for r in stopped}
+    assert {r.status for r in stopped} == {"FAILED"} and all(3 <= r.iteration < LONG for r in stopped)
+    # each run left a loadable checkpoint at or past the iteration MLflow holds; that a rerun resumes
+    # FAILED "interrupted" runs into the same MLflow runs is the SIGTERM test's (one rerun is enough)
+    for r in stopped:
+        kept = load_checkpoint(run_checkpoint(tmp_path / ".caiman" / "runs", r.hash))
+        assert r.iteration <= kept["iteration"] < LONG
 
 
 def _alive(pid: int) -> bool:
@@ -215,7 +217,7 @@ def test_full_disk_keeps_the_last_checkpoint_and_a_rerun_completes(tmp_path: Pat
                 driver.wait()
         assert driver.returncode == 1, out + err
         assert "2 runs: 2 failed" in out and "No space left on device" in err
-        from caiman.learn.loop import load_checkpoint
+        from caiman.learn.checkpoint import load_checkpoint
 
         for spec in specs.values():
             folder = run_checkpoint(disk, spec.hash).parent
@@ -277,7 +279,7 @@ def test_tracking_server_that_goes_away_and_comes_back(tmp_path: Path, monkeypat
 WRITER = """
 import sys, torch
 from pathlib import Path
-from caiman.learn.loop import atomic_torch_save
+from caiman.learn.checkpoint import atomic_torch_save
 path = Path(sys.argv[1])
 i = 0
 while True:
@@ -288,7 +290,7 @@ while True:
 
 
 def test_a_kill_during_a_checkpoint_write_leaves_the_previous_one_usable(tmp_path: Path) -> None:
-    from caiman.learn.loop import load_checkpoint
+    from caiman.learn.checkpoint import load_checkpoint
 
     path = tmp_path / "checkpoint.pt"
     rng = random.Random(0)

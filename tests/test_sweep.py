@@ -20,6 +20,9 @@ from caiman.track.run import HASH_TAG, flatten
 
 from .tracking import run_checkpoint, run_cli, steps, use_store, write_experiment
 
+# one xdist worker for the module, so the module-scoped sweep runs once (two workers would each run it)
+pytestmark = pytest.mark.xdist_group("sweep")
+
 EXPERIMENT = "quad"
 GROUPS = [{"tasks": ["single_object"], "methods": ["caiman", "heuristics"]}]
 

@@ -17,7 +17,7 @@ from caiman.orchestrate.expand import expand
 
 from .tracking import mlflow_server, rest, run_checkpoint, use_store, write_experiment
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("sweep_server")]  # one server per module
 
 
 @pytest.fixture(scope="module")

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import signal
 import subprocess
 import sys
-import time
 import urllib.request
 from pathlib import Path
 
@@ -31,45 +29,6 @@ def _listening(port: int) -> list[str]:
     return found
 
 
-@pytest.mark.slow
-def test_ui_serves_the_store_on_loopback_only(tmp_path: Path, monkeypatch) -> None:
-    use_store(tmp_path, monkeypatch)
-    monkeypatch.chdir(tmp_path)
-    from caiman.track.store import ensure_experiment
-
-    ensure_experiment("visible-in-ui")
-    port = free_port()
-    exe = Path(sys.executable).with_name("caiman")
-    proc = subprocess.Popen(
-        [str(exe), "ui", "--port", str(port)],
-        start_new_session=True,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
-        deadline = time.time() + 90
-        while True:
-            try:
-                urllib.request.urlopen(f"http://127.0.0.1:{port}/health", timeout=2)
-                break
-            except OSError:
-                assert proc.poll() is None, "caiman ui exited"
-                assert time.time() < deadline, "the UI did not come up in 90 s"
-                time.sleep(0.5)
-        req = urllib.request.Request(
-            f"http://127.0.0.1:{port}/api/2.0/mlflow/experiments/search",
-            data=b'{"max_results": 50}',
-            headers={"Content-Type": "application/json"},
-        )
-        names = [e["name"] for e in json.load(urllib.request.urlopen(req, timeout=10))["experiments"]]
-        assert "visible-in-ui" in names
-        addrs = _listening(port)
-        assert addrs and all(a in ("0100007F", "00000000000000000000000001000000") for a in addrs), addrs
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        proc.wait(timeout=30)
-
-
 def _alive(pid: int) -> bool:
     """Whether `pid` is a live process (a zombie waiting for its parent counts as gone)."""
     try:
@@ -89,10 +48,15 @@ def _descendants(pid: int) -> list[int]:
 
 
 @pytest.mark.slow
-def test_sigterm_to_caiman_ui_leaves_no_process_and_descriptions_show(tmp_path: Path, monkeypatch) -> None:
-    """SIGTERM to the `caiman ui` pid alone (not its group) stops the server and all its workers; the
-    experiments caiman created carry their YAML description (the UI's Description column)."""
+def test_ui_serves_the_store_on_loopback_only_and_sigterm_leaves_no_process(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """One `caiman ui` (starting the server costs ~15 s, so one test checks it from every side): it
+    serves the configured store, listens on loopback only, shows the YAML description of the
+    experiments caiman created (the UI's Description column), and SIGTERM to its pid alone (not its
+    group) stops the server and all its workers."""
     use_store(tmp_path, monkeypatch)
+    monkeypatch.chdir(tmp_path)
     from caiman.catalog import Catalog
     from caiman.track.store import ensure_experiment
 
@@ -106,9 +70,12 @@ def test_sigterm_to_caiman_ui_leaves_no_process_and_descriptions_show(tmp_path: 
     )
     try:
         wait_until(lambda: _healthy(port, proc), 120, "the UI's /health", every=0.5)
-        found = rest(
-            f"http://127.0.0.1:{port}", "/api/2.0/mlflow/experiments/get-by-name?experiment_name=smoke"
-        )
+        url = f"http://127.0.0.1:{port}"
+        listed = rest(url, "/api/2.0/mlflow/experiments/search", {"max_results": 50})
+        assert "smoke" in [e["name"] for e in listed["experiments"]]
+        addrs = _listening(port)
+        assert addrs and all(a in ("0100007F", "00000000000000000000000001000000") for a in addrs), addrs
+        found = rest(url, "/api/2.0/mlflow/experiments/get-by-name?experiment_name=smoke")
         tags = {t["key"]: t["value"] for t in found["experiment"]["tags"]}
         assert tags["mlflow.note.content"] == Catalog([]).experiment("smoke").description
         family = _descendants(proc.pid)

@@ -14,9 +14,6 @@ before they shared this loop, so their old checkpoints still resume.
 
 from __future__ import annotations
 
-import contextlib
-import io
-import os
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -25,6 +22,8 @@ from typing import Any, Protocol
 
 import torch
 from rsl_rl.algorithms import PPO
+
+from caiman.learn.checkpoint import atomic_torch_save, atomic_write, load_checkpoint
 
 
 class ResumeGapError(RuntimeError):
@@ -42,60 +41,6 @@ class MetricSink(Protocol):
 
     def log_checkpoint(self, path: Path, iteration: int) -> None:
         """A checkpoint has been written."""
-
-
-def _fsync_folder(folder: Path) -> None:
-    with contextlib.suppress(OSError):  # make a rename itself durable
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
-    """`write(tmp)` to a temporary file in the same folder, fsync, then rename: a crash keeps the old
-    file, and a full disk is not left full of our half-written one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        write(tmp)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    for stale in path.parent.glob(f".{path.name}.tmp*"):  # left by a writer that was killed mid-write
-        with contextlib.suppress(OSError):
-            stale.unlink()
-    _fsync_folder(path.parent)
-    return path
-
-
-def atomic_torch_save(obj: Any, path: Path) -> None:
-    """torch.save through atomic_write. It serialises to memory first and writes the bytes with
-    Python's file I/O: torch's own zip writer reports a full disk as "unexpected pos 64 vs 0", not as
-    ENOSPC, so a write error would not say what happened."""
-    buffer = io.BytesIO()
-    torch.save(obj, buffer)
-    atomic_write(path, lambda tmp: tmp.write_bytes(buffer.getbuffer()))
-
-
-def _checkpoint_globals() -> list:
-    """What a checkpoint may contain beyond tensors and builtins: numpy arrays and tensordicts."""
-    import numpy as np
-    from tensordict import TensorDict
-    from tensordict._reductions import _make_td
-
-    dtypes = {type(np.dtype(c)) for c in "?bhilqBHILQefdgFDG"}
-    return [np._core.multiarray._reconstruct, np.ndarray, np.dtype, *dtypes, TensorDict, _make_td]
-
-
-def load_checkpoint(path: Path) -> dict:
-    """torch.load restricted to the types a checkpoint holds: a tampered file cannot run code."""
-    with torch.serialization.safe_globals(_checkpoint_globals()):
-        return torch.load(path, weights_only=True)
 
 
 def flush_to_sink(sink: Any, pending: list, checkpoint: Path, iteration: int) -> None:

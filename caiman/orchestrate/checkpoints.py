@@ -37,7 +37,7 @@ def _damaged(path: Path) -> str | None:
     import pickle
     import zipfile
 
-    from caiman.learn.loop import load_checkpoint
+    from caiman.learn.checkpoint import load_checkpoint
 
     if path.stat().st_size == 0:
         return "empty file"
