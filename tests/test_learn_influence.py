@@ -237,6 +237,27 @@ def test_estimator_is_bit_identical_to_the_whole_batch_reference(kind):
         assert (r[~contact] > 0).all()
 
 
+def test_threads_share_the_chunks_under_inference_mode_with_the_same_numbers():
+    """The trainer estimates inside torch.inference_mode, which (like no_grad) is per thread: the
+    estimator's threads must run in it too, and give the one-thread numbers bit for bit."""
+    g = torch.Generator().manual_seed(11)
+    s = mixed_states(696, g)  # 11 model chunks: unequal parts for 2 and 3 threads
+    model = trained_like("residual", s)
+    threads = torch.get_num_threads()
+    try:
+        results = {}
+        for n in (1, 2, 3):
+            torch.set_num_threads(n)
+            est = CAIEstimator(model, K=64, deviation=DEV, sigma=0.5, seed=3)
+            with torch.inference_mode():
+                results[n] = est(s)
+            assert torch.get_num_threads() == n
+    finally:
+        torch.set_num_threads(threads)
+    assert results[1].is_inference() and (results[1] > 0).any()
+    assert torch.equal(results[2], results[1]) and torch.equal(results[3], results[1])
+
+
 def test_closed_form_is_bit_identical_to_the_reference_in_any_chunk_size():
     """Chunks and the skipped second pass where L = 0 provably (spreads well below sigma) change no
     bit; rows whose L > 0 (spreads of the order of sigma) are computed in full."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 
 import torch
 from torch import Tensor
@@ -139,6 +140,7 @@ class CAIEstimator:
         self.sigma = float(sigma)
         self.generator = torch.Generator(device=torch.device(device))
         self.generator.manual_seed(int(seed))
+        self._pool: ThreadPoolExecutor | None = None  # made at the first multi-threaded call
 
     @property
     def dt(self) -> float:
@@ -150,27 +152,51 @@ class CAIEstimator:
 
         Under the pure kinematic prior a state beyond eps_p from the object gets the same prediction
         (no motion) for every action, hence r_CAI = 0 exactly: only the others are evaluated.
+        With torch set to T > 1 threads (a run with the machine to itself), T Python threads share
+        the chunks, each chunk on one torch thread: the chunks and their ops are the same as on one
+        thread, so the numbers are too (tested), and the work runs on T cores without the intra-op
+        barriers that single_thread avoids.
         """
         actions = sample_achievable(state[:, STATE.robot_velocity], self.K, self.deviation, self.generator)
+        threads = torch.get_num_threads() if state.device.type == "cpu" else 1
         with single_thread():
-            return self._estimate(state, actions)
+            return self._estimate(state, actions, threads)
 
-    def _estimate(self, state: Tensor, actions: Tensor) -> Tensor:
+    def _estimate(self, state: Tensor, actions: Tensor, threads: int) -> Tensor:
         if self.model.kind != "kinematic":
-            return self._cai(state, actions)
+            return self._cai(state, actions, threads)
         out = state.new_zeros(state.shape[0])
         rows = (object_distance(state) <= self.model.eps_p).nonzero().flatten()
         if len(rows):
-            out[rows] = self._cai(state[rows], actions[rows])
+            out[rows] = self._cai(state[rows], actions[rows], threads)
         return out
 
-    def _cai(self, state: Tensor, actions: Tensor) -> Tensor:
+    def _cai(self, state: Tensor, actions: Tensor, threads: int = 1) -> Tensor:
         out = state.new_empty(state.shape[0])
-        for i in range(0, state.shape[0], MODEL_CHUNK_ROWS):
-            s = slice(i, i + MODEL_CHUNK_ROWS)
-            # CAI is translation invariant: use displacements, finer than absolute positions in float32.
-            means = self.model.displacement(state[s, None, :], actions[s])
-            out[s] = cai_closed_form(means, self.sigma)
+        starts = list(range(0, state.shape[0], MODEL_CHUNK_ROWS))
+
+        inference = torch.is_inference_mode_enabled()  # thread-local, like no_grad: carried over
+
+        def run(part: list[int]) -> None:
+            with torch.inference_mode(inference), torch.no_grad():
+                chunks(part)
+
+        def chunks(part: list[int]) -> None:
+            for i in part:
+                s = slice(i, i + MODEL_CHUNK_ROWS)
+                # CAI is translation invariant: use displacements, finer than absolute positions in float32.
+                means = self.model.displacement(state[s, None, :], actions[s])
+                out[s] = cai_closed_form(means, self.sigma)
+
+        threads = min(threads, len(starts))
+        if threads <= 1:
+            chunks(starts)
+            return out
+        if self._pool is None or self._pool._max_workers < threads:
+            self._pool = ThreadPoolExecutor(threads, thread_name_prefix="cai")
+        per = -(-len(starts) // threads)
+        for done in [self._pool.submit(run, starts[j : j + per]) for j in range(0, len(starts), per)]:
+            done.result()
         return out
 
     def state_dict(self) -> dict:
