@@ -97,7 +97,7 @@ def test_a_caiman_run_on_warp_finishes_in_mlflow(cli, store: Path, monkeypatch) 
     "sets, needles",
     [
         (["task.robot=go2", "train.backend=warp"], ["train.backend", "warp runs the planar robot only"]),
-        (["train.device=cuda"], ["train.device", "cuda needs train.backend warp"]),
+        (["train.device=cuda"], ["train.device", "cuda needs backend warp"]),
         (["train.backend=warp", "train.device=cuda"], ["train.device", "cuda needs a CUDA GPU"]),
     ],
     ids=["warp-go2", "cuda-mujoco", "cuda-no-gpu"],

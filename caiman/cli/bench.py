@@ -10,6 +10,7 @@ from caiman.cli.common import State, _int_list
 from caiman.cli.options import SetOpt
 from caiman.errors import SpecError
 from caiman.overrides import parse_set_args
+from caiman.spec.train import backend_conflict
 
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks: ratios measured side by side in one run.")
 
@@ -32,14 +33,15 @@ def bench_env_cmd(
         backend, device, ("--backend", "--device")
     )  # unknown names, a missing extra or GPU: one line
     counts, spec = _int_list(num_envs, "--num-envs"), State.catalog().task(task)
+    conflict = backend_conflict(backend, device, spec.robot)
+    if conflict is not None:
+        raise SpecError(f"--{conflict[0]}", conflict[1])
     if backend == "warp":
         from caiman.bench.env_warp import bench_env_warp, format_bench_warp
 
         result = bench_env_warp(counts, spec, device=device)
         typer.echo(json.dumps(result, sort_keys=True) if as_json else format_bench_warp(result, device))
         return
-    if device != "cpu":
-        raise SpecError("--device", "cuda needs --backend warp; allowed with mujoco: cpu")
     from caiman.bench.env import bench_env, format_bench
 
     result = bench_env(counts, task=spec)

@@ -14,6 +14,7 @@ import torch
 
 from caiman.errors import SpecError
 from caiman.spec import TaskSpec
+from caiman.spec.train import backend_conflict
 
 if TYPE_CHECKING:
     from caiman.sim.lowlevel.go2_policy import Go2Policy
@@ -60,16 +61,13 @@ def make_env(
     The C backend's `nthread` and `lowlevel_policy` mean nothing to warp (one batched Data; the planar
     base has no learned low level)."""
     check_available(backend, device)
+    conflict = backend_conflict(backend, device, task.robot)
+    if conflict is not None:
+        raise SpecError(f"train.{conflict[0]}", conflict[1])
     if backend == "mujoco":
-        if device != "cpu":
-            raise SpecError("train.device", f"cuda needs train.backend warp, not {backend!r}; allowed: cpu")
         from caiman.sim.env import PushEnv
 
         return PushEnv(task, num_envs, seed=seed, nthread=nthread, lowlevel_policy=lowlevel_policy)
-    if task.robot != "planar":
-        raise SpecError(
-            "train.backend", f"warp runs the planar robot only, not {task.robot!r}; allowed: mujoco"
-        )
     from caiman.sim.warp.env import WarpPushEnv
 
     # graph=True: one captured graph per HL step on the CPU device too (the CUDA default): ~45x faster

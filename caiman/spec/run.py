@@ -13,7 +13,7 @@ from caiman.spec.base import Strict
 from caiman.spec.memory import memory_estimate, memory_problem
 from caiman.spec.method import MethodSpec
 from caiman.spec.task import TaskSpec
-from caiman.spec.train import TrainSpec
+from caiman.spec.train import TrainSpec, backend_conflict
 
 # --------------------------------------------------------------------------- run
 
@@ -61,17 +61,9 @@ class RunSpec(Strict):
         """The physics backend and device against the task (a SpecError naming the field: the rule
         spans train and task, so it is checked once every layer is applied)."""
         source = f"{self.experiment}: {self.task.name} x {self.method.name}"
-        t = self.train
-        if t.backend == "warp" and self.task.robot != "planar":
-            raise SpecError(
-                source,
-                f"warp runs the planar robot only, not {self.task.robot!r}; allowed for this task: mujoco",
-                "train.backend",
-            )
-        if t.device == "cuda" and t.backend != "warp":
-            raise SpecError(
-                source, f"cuda needs train.backend warp, not {t.backend!r}; allowed: cpu", "train.device"
-            )
+        conflict = backend_conflict(self.train.backend, self.train.device, self.task.robot)
+        if conflict is not None:
+            raise SpecError(source, conflict[1], f"train.{conflict[0]}")
         return self
 
     @model_validator(mode="after")

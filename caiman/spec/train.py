@@ -24,6 +24,17 @@ from caiman.spec.memory import memory_estimate, memory_problem
 # --------------------------------------------------------------------------- training
 
 
+def backend_conflict(backend: str, device: str, robot: str = "planar") -> tuple[str, str] | None:
+    """The rule that spans the physics backend, the device and the task's robot, in one place (specs,
+    make_env and `caiman bench env` apply it): None when they fit, else which of the two is at fault
+    ("backend" or "device") and why, for the caller to name its own field."""
+    if backend == "warp" and robot != "planar":
+        return "backend", f"warp runs the planar robot only, not {robot!r}; allowed for this task: mujoco"
+    if device == "cuda" and backend != "warp":
+        return "device", f"cuda needs backend warp, not {backend!r}; allowed with {backend}: cpu"
+    return None
+
+
 class PPOSpec(Strict):
     """rsl-rl PPO hyper-parameters."""
 
