@@ -190,4 +190,4 @@ def test_a_captured_cpu_graph_replays_the_eager_physics_bit_for_bit(task) -> Non
         a = toward_box(eager.get_observations())
         re, rg = eager.step(a), graph.step(a)
         assert torch.equal(re[0]["full"], rg[0]["full"]) and torch.equal(re[3]["contact"], rg[3]["contact"])
-    assert graph._graph is not None
+    assert set(graph._graphs) == {"hl"}

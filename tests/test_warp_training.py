@@ -96,11 +96,10 @@ def test_a_caiman_run_on_warp_finishes_in_mlflow(cli, store: Path, monkeypatch) 
 @pytest.mark.parametrize(
     "sets, needles",
     [
-        (["task.robot=go2", "train.backend=warp"], ["train.backend", "warp runs the planar robot only"]),
         (["train.device=cuda"], ["train.device", "cuda needs backend warp"]),
         (["train.backend=warp", "train.device=cuda"], ["train.device", "cuda needs a CUDA GPU"]),
     ],
-    ids=["warp-go2", "cuda-mujoco", "cuda-no-gpu"],
+    ids=["cuda-mujoco", "cuda-no-gpu"],
 )
 def test_bad_backend_or_device_is_one_line_and_no_run(cli, store: Path, sets, needles) -> None:
     if "cuda needs a CUDA GPU" in needles and torch.cuda.is_available():

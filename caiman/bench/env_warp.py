@@ -73,8 +73,8 @@ def _rates(wenv, cenv: PushEnv, task: TaskSpec, seconds: float, repeats: int, se
         wenv.step(wcmds[k["env"] % 16])
         k["env"] += 1
 
-    def run_raw() -> None:
-        wenv._physics()
+    def run_raw() -> None:  # the low level's HL step alone, under the last commands (planar: the graph)
+        wenv.lowlevel.advance(wenv.prev_action)
         if wenv._cuda:
             torch.cuda.synchronize(wenv.device)
 

@@ -33,7 +33,7 @@ def bench_env_cmd(
         backend, device, ("--backend", "--device")
     )  # unknown names, a missing extra or GPU: one line
     counts, spec = _int_list(num_envs, "--num-envs"), State.catalog().task(task)
-    conflict = backend_conflict(backend, device, spec.robot)
+    conflict = backend_conflict(backend, device)
     if conflict is not None:
         raise SpecError(f"--{conflict[0]}", conflict[1])
     if backend == "warp":

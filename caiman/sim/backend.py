@@ -56,12 +56,12 @@ def make_env(
     backend: str = "mujoco",
     device: str = "cpu",
 ):
-    """A PushEnv (backend mujoco; device cpu only) or a WarpPushEnv (backend warp, planar robot only).
+    """A PushEnv (backend mujoco; device cpu only) or a WarpPushEnv (backend warp; cpu or cuda).
 
-    The C backend's `nthread` and `lowlevel_policy` mean nothing to warp (one batched Data; the planar
-    base has no learned low level)."""
+    The C backend's `nthread` means nothing to warp (one batched Data); `lowlevel_policy` walks the
+    Go2 on either backend."""
     check_available(backend, device)
-    conflict = backend_conflict(backend, device, task.robot)
+    conflict = backend_conflict(backend, device)
     if conflict is not None:
         raise SpecError(f"train.{conflict[0]}", conflict[1])
     if backend == "mujoco":
@@ -73,4 +73,6 @@ def make_env(
     # graph=True: one captured graph per HL step on the CPU device too (the CUDA default): ~45x faster
     # than eager at 8 worlds on the 2-core CPU (2.7 vs 120 ms per HL step), and bit-identical to it
     # (tests/test_warp_parity.py)
-    return WarpPushEnv(task, num_envs, seed=seed, device=torch_device(device), graph=True)
+    return WarpPushEnv(
+        task, num_envs, seed=seed, device=torch_device(device), graph=True, lowlevel_policy=lowlevel_policy
+    )

@@ -61,7 +61,7 @@ class RunSpec(Strict):
         """The physics backend and device against the task (a SpecError naming the field: the rule
         spans train and task, so it is checked once every layer is applied)."""
         source = f"{self.experiment}: {self.task.name} x {self.method.name}"
-        conflict = backend_conflict(self.train.backend, self.train.device, self.task.robot)
+        conflict = backend_conflict(self.train.backend, self.train.device)
         if conflict is not None:
             raise SpecError(source, conflict[1], f"train.{conflict[0]}")
         return self

@@ -24,12 +24,10 @@ from caiman.spec.memory import memory_estimate, memory_problem
 # --------------------------------------------------------------------------- training
 
 
-def backend_conflict(backend: str, device: str, robot: str = "planar") -> tuple[str, str] | None:
-    """The rule that spans the physics backend, the device and the task's robot, in one place (specs,
-    make_env and `caiman bench env` apply it): None when they fit, else which of the two is at fault
-    ("backend" or "device") and why, for the caller to name its own field."""
-    if backend == "warp" and robot != "planar":
-        return "backend", f"warp runs the planar robot only, not {robot!r}; allowed for this task: mujoco"
+def backend_conflict(backend: str, device: str) -> tuple[str, str] | None:
+    """The rule that spans the physics backend and the device, in one place (specs, make_env and
+    `caiman bench env` apply it): None when they fit, else which of the two is at fault ("backend" or
+    "device") and why, for the caller to name its own field."""
     if device == "cuda" and backend != "warp":
         return "device", f"cuda needs backend warp, not {backend!r}; allowed with {backend}: cpu"
     return None
@@ -174,7 +172,7 @@ class TrainSpec(Strict):
     backend: Literal["mujoco", "warp"] = Field(
         default="mujoco",
         description="physics backend of the training and evaluation envs: mujoco (MuJoCo's C library, "
-        "batched on CPU threads) or warp (MuJoCo Warp, float32, the planar robot only; needs the warp "
+        "batched on CPU threads) or warp (MuJoCo Warp, float32, the planar base or the Go2; needs the warp "
         "extra). Evaluation GIFs are always rendered with mujoco",
     )
     device: Literal["cpu", "cuda"] = Field(

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -14,12 +15,12 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from caiman.errors import SpecError
 from caiman.sim import scene
 from caiman.sim.env import MAX_DISTANCE, MAX_SPEED
 from caiman.sim.layout import POLICY, STATE
-from caiman.sim.robots.planar import COMMAND_ACTUATORS
-from caiman.sim.robots.planar import JOINTS as ROBOT_JOINTS
 from caiman.sim.spawn import sample_initial
+from caiman.sim.warp.lowlevel import WarpGo2, WarpPlanar
 from caiman.sim.warp.runtime import (
     _BAD_OVERFLOW,
     _CONTACTS_PER_PAIR,
@@ -30,6 +31,9 @@ from caiman.sim.warp.runtime import (
     wp,
 )
 from caiman.spec import TaskSpec
+
+if TYPE_CHECKING:
+    from caiman.sim.lowlevel.go2_policy import Go2Policy
 
 
 def _wrap(a: torch.Tensor) -> torch.Tensor:
@@ -50,9 +54,14 @@ class WarpPushEnv(VecEnv):
         njmax: int | None = None,
         deterministic: bool | None = None,
         graph: bool | None = None,
+        lowlevel_policy: Go2Policy | None = None,
     ):
-        if task.robot != "planar":
-            raise NotImplementedError(f"WarpPushEnv runs the planar robot only, not {task.robot!r}")
+        if task.robot not in ("planar", "go2"):
+            raise NotImplementedError(f"WarpPushEnv has no low level {task.robot!r}")
+        if task.robot == "go2" and lowlevel_policy is None:
+            raise SpecError(
+                "robot go2", "no low-level policy given (the C backend's rule: see make_lowlevel)"
+            )
         self.task = task
         self.num_envs = n = int(num_envs)
         self.num_actions = 3
@@ -63,18 +72,16 @@ class WarpPushEnv(VecEnv):
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.model = m = scene.build_model(task)
-        self.nstep = round(task.hl_dt / task.physics_dt)
+        # physics steps per HL step, of the scene's timestep (the Go2's scene steps at its LL's physics_dt)
+        self.nstep = round(task.hl_dt / float(self.model.opt.timestep))
 
         def adr(names, table, kind):
             ids = np.array([table[getattr(m, kind)(x).id] for x in names])
             assert (np.diff(ids) == 1).all(), f"{names} must be contiguous"
             return slice(int(ids[0]), int(ids[0]) + len(names))
 
-        self._rq = adr(ROBOT_JOINTS, m.jnt_qposadr, "joint")
-        self._rv = adr(ROBOT_JOINTS, m.jnt_dofadr, "joint")
         self._oq = adr(scene.OBJECT_JOINTS, m.jnt_qposadr, "joint")
         self._ov = adr(scene.OBJECT_JOINTS, m.jnt_dofadr, "joint")
-        self._u = slice(m.actuator(COMMAND_ACTUATORS[0]).id, m.actuator(COMMAND_ACTUATORS[0]).id + 3)
         self._obody = m.body("object").id
         self._contact_col = int(m.sensor_adr[m.sensor(scene.SENSOR_ROBOT_OBJECT).id])
         dev = self.device
@@ -86,7 +93,9 @@ class WarpPushEnv(VecEnv):
 
         # sizes: every pushing pair (robot-object, robot-wall, object-wall) at its most contacts
         pairs = 1 + 2 * nw
-        self.nconmax = nconmax or _CONTACTS_PER_PAIR * pairs
+        # the Go2 also stands on four feet, and a falling one touches the ground with its trunk or legs
+        legged = 4 + 2 * _CONTACTS_PER_PAIR if task.robot == "go2" else 0
+        self.nconmax = nconmax or _CONTACTS_PER_PAIR * pairs + legged
         nfriction = int((m.dof_frictionloss > 0).sum() + (m.tendon_frictionloss > 0).sum())
         self.njmax = njmax or nfriction + _ROWS_PER_CONTACT * self.nconmax
         self._dr_fields = randomized_fields(task, m)
@@ -101,10 +110,16 @@ class WarpPushEnv(VecEnv):
             # multi-contact path, which picks the other face's normal when two faces are nearly
             # parallel: with it the worst of 64 worlds drifts 1-4 cm from C in 2 s, without 0.4 mm
             self.wm.opt.disableflags |= int(mjw.DisableBit.NATIVECCD)
+            # the scene's line-search budget (the Go2's: 20) is reached now and then, as in C, which
+            # says nothing: not worth a printed warning per step
+            self.wm.opt.warn_overflow &= ~int(mjw.OverflowType.LS_ITERATIONS)
             if deterministic is not None:
                 self.wm.opt.deterministic = deterministic
             self.wd = mjw.put_data(m, mujoco.MjData(m), nworld=n, nconmax=self.nconmax, njmax=self.njmax)
             self._samples_wp = wp.zeros((self.nstep, n, m.nsensordata), dtype=float)
+            # one LL step's substeps (the Go2's graph writes here; copied into the HL step's samples)
+            nsub = 1 if task.robot == "planar" else round(task.ll_dt / float(m.opt.timestep))
+            self._stage_wp = wp.zeros((nsub, n, m.nsensordata), dtype=float)
             self._reset_mask = torch.zeros(n, dtype=torch.bool, device=dev)
             self._reset_mask_wp = wp.from_torch(self._reset_mask)
         view = wp.to_torch
@@ -112,10 +127,12 @@ class WarpPushEnv(VecEnv):
         self._qpos, self._qvel, self._ctrl = view(d.qpos), view(d.qvel), view(d.ctrl)
         self._mocap, self._overflow = view(d.mocap_pos), view(d.overflow)
         self._samples = view(self._samples_wp)  # (nstep, N, nsensordata)
+        self._stage = view(self._stage_wp)
         # sensordata sampled at every physics step of the last HL step, (N, nstep, nsensordata): a view
         self.last_samples = self._samples.permute(1, 0, 2)
         self._mview = {f: view(getattr(self.wm, f)) for f in self._dr_fields}
         self._inertia0 = torch.as_tensor(m.body_inertia[self._obody], dtype=torch.float64, device=dev)
+        self.lowlevel = WarpPlanar(self) if task.robot == "planar" else WarpGo2(self, lowlevel_policy)
 
         self.cfg = {
             "task": task.model_dump(mode="json"),
@@ -123,10 +140,12 @@ class WarpPushEnv(VecEnv):
             "seed": seed,
             "backend": "warp",
             "device": str(self.device),
-            "lowlevel": "planar",
+            "lowlevel": self.lowlevel.name,
             "nconmax": self.nconmax,
             "njmax": self.njmax,
         }
+        if self.lowlevel.source:
+            self.cfg["lowlevel_policy"] = self.lowlevel.source
         self.target = torch.zeros(n, 2, dtype=torch.float64, device=dev)
         self.prev_action = torch.zeros(n, 3, dtype=torch.float64, device=dev)
         self.physics_s = 0.0  # wall time inside the physics (synchronised on CUDA)
@@ -139,7 +158,7 @@ class WarpPushEnv(VecEnv):
         self._use_graph = (self._cuda if graph is None else graph) and (
             not self._cuda or wp.is_mempool_enabled(self._wpdev)
         )
-        self._graph = None
+        self._graphs: dict[str, object] = {}
         stream = wp.get_stream(self._wpdev).cuda_stream if self._cuda else None
         self._stream = torch.cuda.ExternalStream(stream, device=dev) if self._cuda else None
         self._obs: TensorDict | None = None
@@ -156,7 +175,7 @@ class WarpPushEnv(VecEnv):
             "critic": POLICY.width(nw),
             "state": STATE.width,
             "object": 2,
-            "full": 6 + 6 + 2 + 3 * nw,
+            "full": self.lowlevel.joint_width + 6 + 2 + 3 * nw,
         }
 
     # ------------------------------------------------------------------ VecEnv
@@ -182,14 +201,15 @@ class WarpPushEnv(VecEnv):
         finite = torch.isfinite(cmd).all(dim=1)
         cmd = torch.where(finite[:, None], cmd, 0.0)  # an env with a NaN command stands still
         cmd = torch.clamp(cmd, -self._limits, self._limits)
-        self._ctrl[:, self._u] = cmd.float()
 
         tp = time.perf_counter()
-        self._physics()
+        fell = self.lowlevel.advance(cmd)
         if self._cuda:
             wp.synchronize_device(self._wpdev)
         self.physics_s += time.perf_counter() - tp
         unstable = self._unstable()
+        if fell is not None:  # a fallen legged robot is reset like an unstable world
+            unstable |= fell
         contact = (self._samples[:, :, self._contact_col] > 0).any(dim=0)
 
         s = self._state()
@@ -216,6 +236,8 @@ class WarpPushEnv(VecEnv):
         log = {"env/unstable_resets": float(n_unstable), "env/contact_rate": float(contact.float().mean())}
         if self.task.arena is not None:
             log["env/out_of_bounds"] = float(out.sum())
+        if fell is not None:
+            log["env/falls"] = float(fell.sum())
         if not finite.all():
             log["env/nonfinite_actions"] = float((~finite).sum())
         if timeouts.any():
@@ -255,7 +277,7 @@ class WarpPushEnv(VecEnv):
         ids = torch.as_tensor(np.asarray(ids, dtype=np.int64), device=self.device)
         with self._ordered():
             if robot is not None:
-                self._set_robot(ids, np.broadcast_to(robot, (len(ids), 3)))
+                self.lowlevel.set_pose(ids, np.broadcast_to(robot, (len(ids), 3)))
             if obj is not None:
                 self._qpos[ids, self._oq] = self._f32(np.broadcast_to(obj, (len(ids), 3)))
                 self._qvel[ids, self._ov] = 0.0
@@ -267,29 +289,33 @@ class WarpPushEnv(VecEnv):
 
     # ------------------------------------------------------------------ physics
 
-    def _substeps(self) -> None:
-        """One HL step of physics: nstep warp steps, sensordata recorded after each."""
-        for k in range(self.nstep):
+    def _substeps(self, steps: int, dest: wp.array) -> None:
+        """`steps` warp steps, sensordata recorded after each into dest[k]."""
+        for k in range(steps):
             mjw.step(self.wm, self.wd)
-            wp.copy(self._samples_wp[k], self.wd.sensordata)
+            wp.copy(dest[k], self.wd.sensordata)
 
-    def _physics(self) -> None:
+    def _run_physics(self, key: str, steps: int, dest: wp.array) -> None:
+        """_substeps(steps, dest), as the captured graph `key` once it exists (a low level always
+        calls a key with the same steps and dest)."""
         with wp.ScopedDevice(self._wpdev):
             if not self._use_graph:
-                self._substeps()  # eager
+                self._substeps(steps, dest)  # eager
                 return
             # capture and replay are tested on the CPU device; on CUDA they are UNTESTED (no GPU where
             # this was written): conditional graph nodes (the solver's loops) need a CUDA driver >= 12.4
-            if self._graph is None:
+            if key not in self._graphs:
                 snapshot = self._physics_state()
                 overflow = self._overflow.clone()
-                self._substeps()  # warm-up: loads every module before the capture
+                sensors = wp.to_torch(dest).clone()
+                self._substeps(steps, dest)  # warm-up: loads every module before the capture
                 self._load_physics(snapshot)
                 self._overflow.copy_(overflow)
+                wp.to_torch(dest).copy_(sensors)
                 with wp.ScopedCapture(device=self._wpdev) as capture:
-                    self._substeps()
-                self._graph = capture.graph
-            wp.capture_launch(self._graph)
+                    self._substeps(steps, dest)
+                self._graphs[key] = capture.graph
+            wp.capture_launch(self._graphs[key])
 
     @contextlib.contextmanager
     def _ordered(self):
@@ -320,9 +346,12 @@ class WarpPushEnv(VecEnv):
     def _state(self) -> torch.Tensor:
         """s_h (N, 12) float64: robot pose, object pose, robot (vx, vy, wz), object velocity; yaws wrapped."""
         s = torch.empty(self.num_envs, STATE.width, dtype=torch.float64, device=self.device)
-        s[:, STATE.robot_pose] = self._qpos[:, self._rq].double()
+        s[:, STATE.robot_pose] = self.lowlevel.pose()
         s[:, STATE.object_pose] = self._qpos[:, self._oq].double()
-        s[:, STATE.robot_velocity] = self._qvel[:, self._rv].double()  # planar base: (vx, vy, wz)
+        lin, ang = self.lowlevel.velocity()
+        v = STATE.robot_velocity
+        s[:, v.start : v.start + 2] = lin[:, :2]  # vx, vy in the world frame
+        s[:, v.stop - 1] = ang[:, 2]  # wz
         s[:, STATE.object_velocity] = self._qvel[:, self._ov].double()
         s[:, [STATE.robot_yaw, STATE.object_yaw]] = _wrap(s[:, [STATE.robot_yaw, STATE.object_yaw]])
         return s
@@ -331,13 +360,11 @@ class WarpPushEnv(VecEnv):
         """The observation groups; s is s_h when the caller has it and no env was reset since."""
         s = self._state() if s is None else s
         self._last_state = s
-        n, v = self.num_envs, STATE.robot_velocity
-        zero = torch.zeros(n, 1, dtype=torch.float64, device=self.device)
-        lin = torch.cat([s[:, v.start : v.start + 2], zero], dim=1)
-        ang = torch.cat([zero, zero, s[:, v.stop - 1 : v.stop]], dim=1)
+        n = self.num_envs
+        lin, ang = self.lowlevel.velocity()
         poses = s[:, STATE.robot_pose.start : STATE.object_pose.stop]  # robot and object: adjacent in s_h
         policy = torch.cat([lin, ang, poses, self.target, self.prev_action, self._walls], dim=1).float()
-        robot = torch.cat([s[:, STATE.robot_pose], self._qvel[:, self._rv].double()], dim=1)
+        robot = self.lowlevel.joint_state(s[:, STATE.robot_pose])
         full = torch.cat(
             [robot, s[:, STATE.object_pose], s[:, STATE.object_velocity], self.target, self._walls], dim=1
         )
@@ -385,6 +412,7 @@ class WarpPushEnv(VecEnv):
             "unstable_resets": self.unstable_resets,
             "rng": self.rng.bit_generator.state,
             "obs": self._obs.clone() if self._obs is not None else None,
+            **({"lowlevel": ll} if (ll := self.lowlevel.state_dict()) else {}),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -405,6 +433,8 @@ class WarpPushEnv(VecEnv):
         self.object_friction[:] = state["object_friction"]
         self.unstable_resets = int(state["unstable_resets"])
         self.rng.bit_generator.state = state["rng"]
+        if "lowlevel" in state:
+            self.lowlevel.load_state_dict(state["lowlevel"])
 
     @property
     def unwrapped(self) -> WarpPushEnv:
@@ -448,11 +478,6 @@ class WarpPushEnv(VecEnv):
                 self.wm, self.wd, groups=mjw.SetConstGroup.FIXED | mjw.SetConstGroup.INERT0, restore=False
             )
 
-    def _set_robot(self, ids: torch.Tensor, pose: np.ndarray) -> None:
-        self._qpos[ids, self._rq] = self._f32(pose)
-        self._qvel[ids, self._rv] = 0.0
-        self._ctrl[ids, self._u] = 0.0
-
     def _reset_ids(self, ids: torch.Tensor) -> None:
         """Reset worlds ids (sorted, on the device): new physical parameters, poses and target."""
         self._reset_mask.zero_()
@@ -462,7 +487,8 @@ class WarpPushEnv(VecEnv):
         if self._dr_fields:
             self._randomize(ids)
         robot, obj, target = sample_initial(self.task, self.rng, len(ids))
-        self._set_robot(ids, robot)
+        self.lowlevel.set_pose(ids, robot)
+        self.lowlevel.reset(ids)
         self._qpos[ids, self._oq] = self._f32(obj)
         self._qvel[ids, self._ov] = 0.0
         self.target[ids] = self._t(target)

@@ -1,0 +1,262 @@
+"""The robots of WarpPushEnv: what one HL step does below the HL command, on the env's torch device.
+
+The same two low levels as the C backend's caiman.sim.lowlevel, on torch views of the warp arrays:
+- WarpPlanar: the command drives the base's velocity servos for the HL step's physics steps (one
+  captured graph per HL step);
+- WarpGo2: each of the HL step's LL steps builds the LL policy's observation of every world on the
+  device, runs the TorchScript policy there, sets the PD targets and runs the LL step's physics
+  substeps (one captured graph per LL step, replayed ll_per_hl times); a fall (the LL spec's
+  termination, tested after every LL step) is reported like the C backend's Advance.fell.
+
+The Go2's observation, joint targets and fall test are the torch forms of the numpy functions in
+caiman.sim.go2_velocity_terms that the C backend and the LL trainer use (tested equal to them), so a
+policy runs on warp on the inputs it was trained on.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+
+from caiman.errors import SpecError
+from caiman.sim import go2_velocity_terms as llterms
+from caiman.sim.robots import go2
+from caiman.sim.robots.planar import COMMAND_ACTUATORS
+from caiman.sim.robots.planar import JOINTS as PLANAR_JOINTS
+from caiman.spec.lowlevel import ControlSpec, TerminationSpec
+
+if TYPE_CHECKING:
+    from caiman.sim.lowlevel.go2_policy import Go2Policy
+
+# the WarpPushEnv a low level drives (its torch views, buffers and _run_physics): not imported, since
+# the env module imports this one
+WarpEnv = Any
+
+GO2_ROOT = "robot_root"
+
+
+def _contiguous(ids: list[int], what: str) -> slice:
+    if ids != list(range(ids[0], ids[0] + len(ids))):
+        raise ValueError(f"{what} must be contiguous")
+    return slice(ids[0], ids[0] + len(ids))
+
+
+class WarpPlanar:
+    """The planar base: (vx, vy, wz) velocity servos on slide-x, slide-y and hinge-yaw joints."""
+
+    name = "planar"
+    source = ""
+    joint_width = 6  # qpos and qvel of the three joints
+
+    def __init__(self, env: WarpEnv) -> None:
+        m = env.model
+        self.env = env
+        self._q = _contiguous([int(m.jnt_qposadr[m.joint(j).id]) for j in PLANAR_JOINTS], "planar joints")
+        self._dq = _contiguous([int(m.jnt_dofadr[m.joint(j).id]) for j in PLANAR_JOINTS], "planar joints")
+        self._u = _contiguous([m.actuator(a).id for a in COMMAND_ACTUATORS], "planar actuators")
+
+    def advance(self, cmd: torch.Tensor) -> torch.Tensor | None:
+        """Run the HL step under commands cmd (N, 3) float64; the planar base cannot fall: None."""
+        self.env._ctrl[:, self._u] = cmd.float()
+        self.env._run_physics("hl", self.env.nstep, self.env._samples_wp)
+        return None
+
+    def pose(self) -> torch.Tensor:
+        return self.env._qpos[:, self._q].double()
+
+    def velocity(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """World linear and angular velocities (N, 3) float64; no vz, wx, wy on the planar base."""
+        v = self.env._qvel[:, self._dq].double()
+        zero = torch.zeros_like(v[:, :1])
+        return torch.cat([v[:, :2], zero], dim=1), torch.cat([zero, zero, v[:, 2:3]], dim=1)
+
+    def joint_state(self, pose: torch.Tensor) -> torch.Tensor:
+        """The robot's rows of the "full" observation: its pose (yaw wrapped, as `pose`) and velocity."""
+        return torch.cat([pose, self.env._qvel[:, self._dq].double()], dim=1)
+
+    def set_pose(self, ids: torch.Tensor, pose: np.ndarray) -> None:
+        e = self.env
+        e._qpos[ids, self._q] = e._f32(pose)
+        e._qvel[ids, self._dq] = 0.0
+        e._ctrl[ids, self._u] = 0.0
+
+    def reset(self, ids: torch.Tensor) -> None:
+        """Nothing beyond set_pose."""
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        """No memory of its own."""
+
+
+# --------------------------------------------------------------------------- the Go2's terms in torch
+
+
+def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
+    """llterms.quat_to_matrix on torch: (N, 3, 3) body-to-world rotations of (N, 4) wxyz quaternions."""
+    q = q / torch.linalg.vector_norm(q, dim=1, keepdim=True)
+    w, x, y, z = q.unbind(1)
+    rows = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
+    return torch.stack([torch.stack(r, dim=1) for r in rows], dim=1)
+
+
+def policy_observation(
+    qpos: torch.Tensor,
+    qvel: torch.Tensor,
+    command: torch.Tensor,
+    action: torch.Tensor,
+    stand_joints: torch.Tensor,
+    rot: torch.Tensor,
+) -> torch.Tensor:
+    """llterms.policy_observation on torch: the clean (N, 48) LL observation (OBS_LAYOUT order)."""
+    lay = llterms.OBS_LAYOUT
+    clean = qpos.new_empty(len(qpos), llterms.POLICY_DIM)
+    clean[:, lay["base_lin_vel"]] = torch.einsum("nji,nj->ni", rot, qvel[:, 0:3])
+    clean[:, lay["base_ang_vel"]] = qvel[:, 3:6]
+    clean[:, lay["projected_gravity"]] = -rot[:, 2, :]
+    clean[:, lay["command"]] = command
+    clean[:, lay["joint_pos"]] = qpos[:, 7:19] - stand_joints
+    clean[:, lay["joint_vel"]] = qvel[:, 6:18]
+    clean[:, lay["prev_action"]] = action
+    return clean
+
+
+def joint_targets(
+    actions: torch.Tensor, nominal: torch.Tensor, control: ControlSpec
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """llterms.joint_targets on torch, rows with a NaN or inf zeroed first (llterms.zero_nonfinite)."""
+    actions = torch.where(torch.isfinite(actions).all(dim=1, keepdim=True), actions, 0.0)
+    a = actions.clamp(-control.action_clip, control.action_clip)
+    return a, nominal + control.action_scale * a
+
+
+def falls(t: TerminationSpec, rot: torch.Tensor, height: torch.Tensor, trunk: torch.Tensor) -> torch.Tensor:
+    """llterms.falls on torch: (N,) bool, the robots that fell by the spec's termination terms."""
+    fell = torch.zeros_like(trunk)
+    if t.trunk_contact:
+        fell |= trunk
+    if t.max_tilt is not None:
+        fell |= rot[:, 2, 2] < np.cos(t.max_tilt)
+    if t.min_base_height is not None:
+        fell |= height < t.min_base_height
+    return fell
+
+
+class WarpGo2:
+    """The Go2 under its TorchScript LL policy ((N, 48) -> (N, 12)), as caiman.sim.lowlevel.go2."""
+
+    name = "go2"
+    joint_width = 37  # qpos 19 (base position, quaternion wxyz, 12 joint angles) and qvel 18
+
+    def __init__(self, env: WarpEnv, policy: Go2Policy) -> None:
+        m, task, spec = env.model, env.task, policy.spec
+        self.env, self.spec, self.source = env, spec, policy.source
+        self.policy = policy.module.to(env.device)
+        t, c = spec.timing, spec.control
+        if abs(task.ll_dt - t.control_dt) > 1e-9:
+            raise SpecError(
+                f"task {task.name}",
+                f"the Go2 low level steps every {t.control_dt} s, got {task.ll_dt}",
+                "ll_dt",
+            )
+        if abs(float(m.opt.timestep) - t.physics_dt) > 1e-12:
+            raise ValueError(f"the scene's timestep {m.opt.timestep} is not the low level's {t.physics_dt}")
+        self.nsub, self.nll = t.substeps, task.ll_per_hl
+        root = m.joint(GO2_ROOT).id
+        q0, v0 = int(m.jnt_qposadr[root]), int(m.jnt_dofadr[root])
+        self._q = _contiguous(
+            [q0 + i for i in range(7)] + [int(m.jnt_qposadr[m.joint(j).id]) for j in go2.JOINT_NAMES],
+            "the Go2's qpos",
+        )
+        self._dq = _contiguous(
+            [v0 + i for i in range(6)] + [int(m.jnt_dofadr[m.joint(j).id]) for j in go2.JOINT_NAMES],
+            "the Go2's qvel",
+        )
+        self._u = _contiguous([m.actuator(a).id for a in go2.ACTUATOR_NAMES], "the Go2's actuators")
+        kp, kd = m.actuator_gainprm[self._u, 0], -m.actuator_biasprm[self._u, 2]
+        if not (np.allclose(kp, c.kp) and np.allclose(kd, c.kd)):
+            raise ValueError(f"the scene's Go2 servos (kp {kp[0]:g}, kd {kd[0]:g}) are not the low level's")
+        self._trunk_col = int(m.sensor_adr[m.sensor(go2.TRUNK_SENSOR).id])
+        standalone = llterms.lowlevel_model(spec)
+        dev = env.device
+        self.nominal = torch.as_tensor(llterms.nominal_targets(c, standalone), device=dev)
+        self.stand_joints = torch.as_tensor(go2.standing_joints(), device=dev)
+        self._stand = torch.as_tensor(standalone.key_qpos[standalone.key("stand").id].copy(), device=dev)
+        self.action = torch.zeros(env.num_envs, 12, dtype=torch.float64, device=dev)
+
+    def _rot(self) -> torch.Tensor:
+        return quat_to_matrix(self.env._qpos[:, self._q.start + 3 : self._q.start + 7].double())
+
+    def advance(self, cmd: torch.Tensor) -> torch.Tensor:
+        """The HL step's LL steps under commands cmd (N, 3) float64; returns which robots fell."""
+        e, c = self.env, self.spec.control
+        fell = torch.zeros(e.num_envs, dtype=torch.bool, device=e.device)
+        rot = self._rot()
+        for k in range(self.nll):
+            obs = policy_observation(
+                e._qpos[:, self._q].double(),
+                e._qvel[:, self._dq].double(),
+                cmd,
+                self.action,
+                self.stand_joints,
+                rot,
+            )
+            with torch.inference_mode():
+                out = self.policy(obs.float())
+            a, targets = joint_targets(out.double().reshape(e.num_envs, 12), self.nominal, c)
+            e._ctrl[:, self._u] = targets.float()
+            e._run_physics("ll", self.nsub, e._stage_wp)
+            e._samples[k * self.nsub : (k + 1) * self.nsub] = e._stage
+            self.action = a
+            rot = self._rot()
+            trunk = (e._stage[:, :, self._trunk_col] > 0).any(dim=0)
+            fell |= falls(self.spec.termination, rot, e._qpos[:, self._q.start + 2].double(), trunk)
+        return fell
+
+    def pose(self) -> torch.Tensor:
+        q = self.env._qpos[:, self._q].double()
+        w, x, y, z = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
+        # as the C backend: w^2 + x^2 - y^2 - z^2 rather than 1 - 2(y^2 + z^2), since |q| may drift
+        yaw = torch.atan2(2 * (w * z + x * y), w * w + x * x - y * y - z * z)
+        return torch.stack([q[:, 0], q[:, 1], yaw], dim=1)
+
+    def velocity(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """World linear and angular velocities (N, 3) float64 (the free joint's angular velocity is
+        in the base frame)."""
+        v = self.env._qvel[:, self._dq].double()
+        return v[:, 0:3], torch.einsum("nij,nj->ni", self._rot(), v[:, 3:6])
+
+    def joint_state(self, pose: torch.Tensor) -> torch.Tensor:
+        e = self.env
+        return torch.cat([e._qpos[:, self._q].double(), e._qvel[:, self._dq].double()], dim=1)
+
+    def set_pose(self, ids: torch.Tensor, pose: np.ndarray) -> None:
+        """Standing at rest at (x, y, yaw) as the LL env resets (its "stand" keyframe), PD targets at
+        nominal, no previous action."""
+        e = self.env
+        pose = torch.as_tensor(np.asarray(pose, np.float64), device=e.device)
+        q = self._stand.expand(len(ids), 19).clone()
+        q[:, 0:2] = pose[:, 0:2]
+        q[:, 3] = torch.cos(pose[:, 2] / 2)
+        q[:, 4:6] = 0.0
+        q[:, 6] = torch.sin(pose[:, 2] / 2)
+        e._qpos[ids, self._q] = q.float()
+        e._qvel[ids, self._dq] = 0.0
+        e._ctrl[ids, self._u] = self.nominal.float()
+        self.action[ids] = 0.0
+
+    def reset(self, ids: torch.Tensor) -> None:
+        """Done by set_pose (legs to the standing angles at rest, targets nominal, no previous action)."""
+
+    def state_dict(self) -> dict:
+        return {"action": self.action.cpu()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.action[:] = state["action"].to(self.env.device)
