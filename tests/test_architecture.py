@@ -136,5 +136,17 @@ def test_the_specs_and_the_go2_model_import_without_torch() -> None:
     assert not _loads("import caiman.spec, caiman.spec.lowlevel, caiman.catalog")
 
 
+def test_a_sweep_driver_checks_cpu_runs_without_torch() -> None:
+    """The driver resolves specs and checks their backends before spawning workers: for cpu runs
+    that costs no torch import (1-2 s per `caiman sweep` or `caiman run` start on 2 cores)."""
+    code = (
+        "from caiman.catalog import Catalog\n"
+        "from caiman.orchestrate.expand import expand\n"
+        "from caiman.orchestrate.execute import check_backends\n"
+        "check_backends(expand(Catalog(), 'smoke', 'smoke'))"
+    )
+    assert "torch" not in _loads(code)
+
+
 def test_tracking_imports_neither_torch_nor_the_simulator() -> None:
     assert not {"torch", "mujoco", "rsl_rl"} & _loads("import caiman.track.run, caiman.track.models")

@@ -10,8 +10,6 @@ from __future__ import annotations
 import importlib.util
 from typing import TYPE_CHECKING
 
-import torch
-
 from caiman.errors import SpecError
 from caiman.spec import TaskSpec
 from caiman.spec.train import backend_conflict
@@ -38,8 +36,14 @@ def check_available(
         raise SpecError(dfield, f"unknown device {device!r}; allowed: {', '.join(DEVICES)}")
     if backend == "warp" and importlib.util.find_spec("mujoco_warp") is None:
         raise SpecError(bfield, "warp needs the warp extra: pip install -e .[warp]")
-    if device == "cuda" and not torch.cuda.is_available():
+    if device == "cuda" and not _cuda_visible():
         raise SpecError(dfield, "cuda needs a CUDA GPU; none is visible (allowed here: cpu)")
+
+
+def _cuda_visible() -> bool:
+    import torch  # only when a run asks for cuda: a sweep's driver checking cpu runs never loads torch
+
+    return torch.cuda.is_available()
 
 
 def torch_device(device: str = "cpu") -> str:
