@@ -148,5 +148,10 @@ def test_a_sweep_driver_checks_cpu_runs_without_torch() -> None:
     assert "torch" not in _loads(code)
 
 
+def test_checkpoint_files_need_no_rsl_rl() -> None:
+    """A process that only writes or reads checkpoints (the kill-during-write test's writers)."""
+    assert "rsl_rl" not in _loads("import caiman.learn.checkpoint")
+
+
 def test_tracking_imports_neither_torch_nor_the_simulator() -> None:
     assert not {"torch", "mujoco", "rsl_rl"} & _loads("import caiman.track.run, caiman.track.models")

@@ -160,7 +160,7 @@ def test_driver_signal_stops_cleanly_and_a_rerun_completes(tmp_path: Path, monke
 
 def test_workers_do_not_outlive_a_sigkilled_driver(tmp_path: Path, monkeypatch) -> None:
     """SIGKILL gives the driver no chance to stop its workers: each notices the driver is gone,
-    marks its run FAILED "interrupted" and exits; the next sweep resumes both runs."""
+    marks its run FAILED "interrupted" and exits, leaving a checkpoint to resume from."""
     cmd, driver, workers = _driver_training_two_runs(tmp_path, monkeypatch)
     try:
         driver.kill()

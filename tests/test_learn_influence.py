@@ -252,6 +252,7 @@ def test_threads_share_the_chunks_under_inference_mode_with_the_same_numbers():
             with torch.inference_mode():
                 results[n] = est(s)
             assert torch.get_num_threads() == n
+            assert (est._pool is not None) == (n > 1)  # the threads did share the chunks
     finally:
         torch.set_num_threads(threads)
     assert results[1].is_inference() and (results[1] > 0).any()

@@ -8,8 +8,10 @@ test's drive toward the box (tests/test_warp_parity.py: toward_box) for 10 HL st
 Measured on the 2-core CPU (mujoco-warp 4.0.0, warp-lang 1.20.1, mujoco 4.1.0), 2026-12-18: after 5 /
 10 / 15 HL steps the robot position is at most 8.9e-7 / 3.1e-6 / 5.5e-5 m off (median 1e-7 to 1e-6 m),
 the box 0 / 2.7e-6 / 4.6e-5 m, yaws 3.7e-5 rad; contact flags agree on every env-step (contact in
-52 %); no falls on either backend. Tolerances: the planar parity test's (2 mm, 1e-5 m median, 5e-3
-rad, 99 % contact agreement).
+52 %); no falls on either backend; after 10 HL steps the policy observation (velocities included)
+is at most 1.2e-4 off, the "full" one (joint velocities included) 1.7e-3. Tolerances: the planar
+parity test's (2 mm, 1e-5 m median, 5e-3 rad, 99 % contact agreement), and 1e-3 / 2e-2 for the
+policy / full observations (a velocity in the wrong frame is off by ~0.1-1).
 """
 
 from __future__ import annotations
@@ -68,6 +70,8 @@ def test_the_go2_walks_and_pushes_on_warp_as_on_c(go2, one_torch_thread) -> None
     assert float(d[:, [2, 5]].max()) <= YAW_MAX
     assert min(agree) >= CONTACT_AGREEMENT and np.mean(contacts) > 0.2  # the robots do push their boxes
     assert ow["full"].shape == oc["full"].shape == (N, w.obs_dims["full"])
+    assert torch.allclose(ow["policy"], oc["policy"], atol=1e-3, rtol=0)
+    assert torch.allclose(ow["full"], oc["full"], atol=2e-2, rtol=0)
 
 
 def test_a_go2_warp_env_resumes_exactly_and_a_fall_resets_only_that_world(go2, one_torch_thread) -> None:
@@ -81,17 +85,29 @@ def test_a_go2_warp_env_resumes_exactly_and_a_fall_resets_only_that_world(go2, o
     after = [a.step(cmd)[0]["full"].clone() for _ in range(2)]
     b = WarpPushEnv(task, 4, seed=99, graph=True, lowlevel_policy=policy)
     b.load_state_dict(saved)
+    assert b.episode_length_buf.tolist() == [2, 2, 2, 2]  # the saved state, not the live one
     for want in after:
         assert torch.equal(b.step(cmd)[0]["full"], want)
 
     # world 1 on its back: the LL's termination (tilt) fires, the world is reset, the others walk on
     q = b.lowlevel._q.start
     b._qpos[1, q + 3 : q + 7] = torch.tensor([0.0, 1.0, 0.0, 0.0])
-    before = b.get_observations()["full"].clone()
     _, _, dones, extras = b.step(cmd)
     assert extras["log"]["env/falls"] == 1.0 and extras["unstable"].tolist() == [False, True, False, False]
-    assert dones.tolist() == [0, 1, 0, 0] and b.episode_length_buf[1] == 0
-    assert not torch.equal(b.get_observations()["full"][0], before[0])  # world 0 kept walking
+    assert dones.tolist() == [0, 1, 0, 0] and b.episode_length_buf.tolist() == [5, 0, 5, 5]
+    upright = b._qpos[1, q + 3 : q + 7]  # reset standing: a yaw-only quaternion, no previous action
+    assert float(upright[1:3].abs().max()) == 0.0 and not b.lowlevel.action[1].any()
+    assert b.lowlevel.action[0].any()
+
+
+def test_the_go2_graphs_replay_the_eager_physics_bit_for_bit(go2, one_torch_thread) -> None:
+    task, policy = go2
+    cmd = torch.tensor([[0.5, 0.1, 0.2]] * 2)
+    eager = WarpPushEnv(task, 2, seed=5, graph=False, lowlevel_policy=policy)
+    graph = WarpPushEnv(task, 2, seed=5, graph=True, lowlevel_policy=policy)
+    for _ in range(2):
+        assert torch.equal(eager.step(cmd)[0]["full"], graph.step(cmd)[0]["full"])
+    assert set(graph._graphs) == {"ll"} and not eager._graphs
 
 
 def test_the_torch_terms_equal_the_numpy_terms(go2) -> None:

@@ -74,7 +74,8 @@ def _rates(wenv, cenv: PushEnv, task: TaskSpec, seconds: float, repeats: int, se
         k["env"] += 1
 
     def run_raw() -> None:  # the low level's HL step alone, under the last commands (planar: the graph)
-        wenv.lowlevel.advance(wenv.prev_action)
+        with wenv._ordered():
+            wenv.lowlevel.advance(wenv.prev_action)
         if wenv._cuda:
             torch.cuda.synchronize(wenv.device)
 

@@ -29,13 +29,13 @@ def bench_env_cmd(
 
     from caiman.sim.backend import check_available
 
+    conflict = backend_conflict(backend, device)  # the rule first, then what this machine lacks
+    if conflict is not None and backend in ("mujoco", "warp") and device in ("cpu", "cuda"):
+        raise SpecError(f"--{conflict[0]}", conflict[1])
     check_available(
         backend, device, ("--backend", "--device")
     )  # unknown names, a missing extra or GPU: one line
     counts, spec = _int_list(num_envs, "--num-envs"), State.catalog().task(task)
-    conflict = backend_conflict(backend, device)
-    if conflict is not None:
-        raise SpecError(f"--{conflict[0]}", conflict[1])
     if backend == "warp":
         from caiman.bench.env_warp import bench_env_warp, format_bench_warp
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 
 import torch
 from torch import Tensor
@@ -141,6 +141,7 @@ class CAIEstimator:
         self.generator = torch.Generator(device=torch.device(device))
         self.generator.manual_seed(int(seed))
         self._pool: ThreadPoolExecutor | None = None  # made at the first multi-threaded call
+        self._pool_size = 0
 
     @property
     def dt(self) -> float:
@@ -175,10 +176,11 @@ class CAIEstimator:
         out = state.new_empty(state.shape[0])
         starts = list(range(0, state.shape[0], MODEL_CHUNK_ROWS))
 
-        inference = torch.is_inference_mode_enabled()  # thread-local, like no_grad: carried over
+        # thread-local, so carried into the pool's threads
+        inference, grad = torch.is_inference_mode_enabled(), torch.is_grad_enabled()
 
         def run(part: list[int]) -> None:
-            with torch.inference_mode(inference), torch.no_grad():
+            with torch.inference_mode(inference), torch.set_grad_enabled(grad):
                 chunks(part)
 
         def chunks(part: list[int]) -> None:
@@ -192,11 +194,15 @@ class CAIEstimator:
         if threads <= 1:
             chunks(starts)
             return out
-        if self._pool is None or self._pool._max_workers < threads:
-            self._pool = ThreadPoolExecutor(threads, thread_name_prefix="cai")
+        if self._pool is None or self._pool_size < threads:
+            if self._pool is not None:
+                self._pool.shutdown()
+            self._pool, self._pool_size = ThreadPoolExecutor(threads, thread_name_prefix="cai"), threads
         per = -(-len(starts) // threads)
-        for done in [self._pool.submit(run, starts[j : j + per]) for j in range(0, len(starts), per)]:
-            done.result()
+        futures = [self._pool.submit(run, starts[j : j + per]) for j in range(0, len(starts), per)]
+        wait(futures)  # every chunk has finished (or failed) before the thread count is restored
+        for f in futures:
+            f.result()
         return out
 
     def state_dict(self) -> dict:

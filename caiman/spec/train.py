@@ -25,9 +25,9 @@ from caiman.spec.memory import memory_estimate, memory_problem
 
 
 def backend_conflict(backend: str, device: str) -> tuple[str, str] | None:
-    """The rule that spans the physics backend and the device, in one place (specs, make_env and
-    `caiman bench env` apply it): None when they fit, else which of the two is at fault ("backend" or
-    "device") and why, for the caller to name its own field."""
+    """The rule that spans the physics backend and the device (cuda needs warp), in one place (specs,
+    make_env and `caiman bench env` apply it): None when they fit, else ("device", why), for the
+    caller to name its own field."""
     if device == "cuda" and backend != "warp":
         return "device", f"cuda needs backend warp, not {backend!r}; allowed with {backend}: cpu"
     return None

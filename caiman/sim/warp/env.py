@@ -159,6 +159,7 @@ class WarpPushEnv(VecEnv):
             not self._cuda or wp.is_mempool_enabled(self._wpdev)
         )
         self._graphs: dict[str, object] = {}
+        self._graph_args: dict[str, tuple[int, int]] = {}
         stream = wp.get_stream(self._wpdev).cuda_stream if self._cuda else None
         self._stream = torch.cuda.ExternalStream(stream, device=dev) if self._cuda else None
         self._obs: TensorDict | None = None
@@ -296,8 +297,9 @@ class WarpPushEnv(VecEnv):
             wp.copy(dest[k], self.wd.sensordata)
 
     def _run_physics(self, key: str, steps: int, dest: wp.array) -> None:
-        """_substeps(steps, dest), as the captured graph `key` once it exists (a low level always
-        calls a key with the same steps and dest)."""
+        """_substeps(steps, dest), as the captured graph `key` once it exists (a graph replays the
+        steps and destination it was captured with, so a key always comes with the same ones)."""
+        assert self._graph_args.setdefault(key, (steps, dest.ptr)) == (steps, dest.ptr), key
         with wp.ScopedDevice(self._wpdev):
             if not self._use_graph:
                 self._substeps(steps, dest)  # eager
@@ -403,12 +405,12 @@ class WarpPushEnv(VecEnv):
             physics = {k: v.cpu() for k, v in self._physics_state().items()}
         return {
             "physics": physics,
-            "target": self.target.cpu(),
-            "prev_action": self.prev_action.cpu(),
+            "target": self.target.cpu().clone(),  # .cpu() of a CPU tensor is the live tensor
+            "prev_action": self.prev_action.cpu().clone(),
             "object_mass": self.object_mass.copy(),
             "object_friction": self.object_friction.copy(),
-            "episode_length": self.episode_length_buf.cpu(),
-            "last_state": self._last_state.cpu(),
+            "episode_length": self.episode_length_buf.cpu().clone(),
+            "last_state": self._last_state.cpu().clone(),
             "unstable_resets": self.unstable_resets,
             "rng": self.rng.bit_generator.state,
             "obs": self._obs.clone() if self._obs is not None else None,

@@ -15,6 +15,7 @@ policy runs on warp on the inputs it was trained on.
 
 from __future__ import annotations
 
+import copy
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -158,7 +159,11 @@ class WarpGo2:
     def __init__(self, env: WarpEnv, policy: Go2Policy) -> None:
         m, task, spec = env.model, env.task, policy.spec
         self.env, self.spec, self.source = env, spec, policy.source
-        self.policy = policy.module.to(env.device)
+        # on another device a copy: .to() moves a module in place, and the caller's C-backend
+        # evaluations (GIFs) share the one Go2Policy
+        self.policy = (
+            policy.module if env.device.type == "cpu" else copy.deepcopy(policy.module).to(env.device)
+        )
         t, c = spec.timing, spec.control
         if abs(task.ll_dt - t.control_dt) > 1e-9:
             raise SpecError(
@@ -214,7 +219,7 @@ class WarpGo2:
             e._ctrl[:, self._u] = targets.float()
             e._run_physics("ll", self.nsub, e._stage_wp)
             e._samples[k * self.nsub : (k + 1) * self.nsub] = e._stage
-            self.action = a
+            self.action.copy_(a)  # in place: `a` may be an inference tensor (the trainer's rollout)
             rot = self._rot()
             trunk = (e._stage[:, :, self._trunk_col] > 0).any(dim=0)
             fell |= falls(self.spec.termination, rot, e._qpos[:, self._q.start + 2].double(), trunk)
@@ -241,7 +246,9 @@ class WarpGo2:
         """Standing at rest at (x, y, yaw) as the LL env resets (its "stand" keyframe), PD targets at
         nominal, no previous action."""
         e = self.env
-        pose = torch.as_tensor(np.asarray(pose, np.float64), device=e.device)
+        pose = torch.as_tensor(
+            np.array(pose, np.float64), device=e.device
+        )  # a copy: pose may be a broadcast view
         q = self._stand.expand(len(ids), 19).clone()
         q[:, 0:2] = pose[:, 0:2]
         q[:, 3] = torch.cos(pose[:, 2] / 2)
@@ -256,7 +263,7 @@ class WarpGo2:
         """Done by set_pose (legs to the standing angles at rest, targets nominal, no previous action)."""
 
     def state_dict(self) -> dict:
-        return {"action": self.action.cpu()}
+        return {"action": self.action.cpu().clone()}
 
     def load_state_dict(self, state: dict) -> None:
         self.action[:] = state["action"].to(self.env.device)
