@@ -191,3 +191,16 @@ def test_a_captured_cpu_graph_replays_the_eager_physics_bit_for_bit(task) -> Non
         re, rg = eager.step(a), graph.step(a)
         assert torch.equal(re[0]["full"], rg[0]["full"]) and torch.equal(re[3]["contact"], rg[3]["contact"])
     assert set(graph._graphs) == {"hl"}
+
+
+def test_steps_inside_inference_mode_leave_the_env_loadable_outside_it(task) -> None:
+    """The trainer steps under torch.inference_mode; a state loaded (or a pose placed) afterwards,
+    outside it, must not write into an inference tensor the env kept from a step."""
+    env = WarpPushEnv(task, 4, seed=0, graph=True)
+    saved = env.state_dict()
+    with torch.inference_mode():
+        for _ in range(2):
+            env.step(torch.zeros(4, 3))
+    env.load_state_dict(saved)
+    env.place([0], robot=[0.0, 0.0, 0.0])
+    assert env.episode_length_buf.tolist() == [0, 0, 0, 0]

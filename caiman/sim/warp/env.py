@@ -221,7 +221,8 @@ class WarpPushEnv(VecEnv):
             dist[unstable] = torch.linalg.norm(s[unstable, 3:5] - self.target[unstable], dim=1)
 
         out = self._out_of_bounds(s) & ~unstable
-        self.prev_action = cmd
+        # in place: cmd may be an inference tensor (the rollout), and load_state_dict writes into this
+        self.prev_action.copy_(cmd)
         self.episode_length_buf += 1
         timeouts = (self.episode_length_buf >= self.max_episode_length) & ~unstable & ~out
         dones = timeouts | unstable | out
