@@ -111,7 +111,8 @@ def test_the_go2_graphs_replay_the_eager_physics_bit_for_bit(go2, one_torch_thre
 
 
 def test_the_torch_terms_equal_the_numpy_terms(go2) -> None:
-    """WarpGo2's observation, joint targets and fall test are llterms' numpy functions on torch."""
+    """llterms' observation, joint targets and fall test give on torch tensors (WarpGo2's inputs)
+    what they give on numpy arrays (the C backend's and the LL trainer's)."""
     spec = go2[1].spec
     rng = np.random.default_rng(0)
     n = 64
@@ -121,10 +122,10 @@ def test_the_torch_terms_equal_the_numpy_terms(go2) -> None:
     stand = rng.normal(size=12)
     t = torch.from_numpy
     rot = llterms.quat_to_matrix(qpos[:, 3:7])
-    trot = wll.quat_to_matrix(t(qpos[:, 3:7]))
+    trot = llterms.quat_to_matrix(t(qpos[:, 3:7]))
     np.testing.assert_allclose(trot.numpy(), rot, rtol=0, atol=1e-15)
     np.testing.assert_allclose(
-        wll.policy_observation(t(qpos), t(qvel), t(cmd), t(act), t(stand), trot).numpy(),
+        llterms.policy_observation(t(qpos), t(qvel), t(cmd), t(act), t(stand), trot).numpy(),
         llterms.policy_observation(qpos, qvel, cmd, act, stand, rot),
         rtol=0,
         atol=1e-15,
@@ -133,10 +134,10 @@ def test_the_torch_terms_equal_the_numpy_terms(go2) -> None:
     raw[5, 3] = np.nan
     nominal = rng.normal(size=12)
     a_np, targets_np = llterms.joint_targets(llterms.zero_nonfinite(raw)[0], nominal, spec.control)
-    a_t, targets_t = wll.joint_targets(t(raw), t(nominal), spec.control)
+    a_t, targets_t = llterms.joint_targets(llterms.zero_nonfinite(t(raw))[0], t(nominal), spec.control)
     assert np.array_equal(a_t.numpy(), a_np) and np.array_equal(targets_t.numpy(), targets_np)
     height, trunk = rng.uniform(0.0, 0.4, n), rng.uniform(size=n) < 0.2
-    fell = wll.falls(spec.termination, trot, t(height), t(trunk)).numpy()
+    fell = llterms.falls(spec.termination, trot, t(height), t(trunk)).numpy()
     assert np.array_equal(fell, llterms.falls(spec.termination, rot, height, trunk)) and 0 < fell.sum() < n
 
 

@@ -10,7 +10,6 @@ from caiman.cli.common import State, _int_list
 from caiman.cli.options import SetOpt
 from caiman.errors import SpecError
 from caiman.overrides import parse_set_args
-from caiman.spec.train import backend_conflict
 
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks: ratios measured side by side in one run.")
 
@@ -29,9 +28,6 @@ def bench_env_cmd(
 
     from caiman.sim.backend import check_available
 
-    conflict = backend_conflict(backend, device)  # the rule first, then what this machine lacks
-    if conflict is not None and backend in ("mujoco", "warp") and device in ("cpu", "cuda"):
-        raise SpecError(f"--{conflict[0]}", conflict[1])
     check_available(
         backend, device, ("--backend", "--device")
     )  # unknown names, a missing extra or GPU: one line

@@ -26,14 +26,18 @@ def check_available(
     device: str = "cpu",
     fields: tuple[str, str] = ("train.backend", "train.device"),
 ) -> None:
-    """What the spec cannot know: whether this machine has the warp extra and a CUDA GPU. A SpecError
-    naming the field (`fields`: the backend's and the device's names, a CLI's options say theirs)
-    otherwise; called before any MLflow run is created, and by `make_env`."""
+    """Known names that fit together (spec.train.backend_conflict), then what the spec cannot know:
+    whether this machine has the warp extra and a CUDA GPU. A SpecError naming the field (`fields`:
+    the backend's and the device's names, a CLI's options say theirs) otherwise; called before any
+    MLflow run is created, and by `make_env`."""
     bfield, dfield = fields
     if backend not in BACKENDS:
         raise SpecError(bfield, f"unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}")
     if device not in DEVICES:
         raise SpecError(dfield, f"unknown device {device!r}; allowed: {', '.join(DEVICES)}")
+    conflict = backend_conflict(backend, device)  # the rule before what this machine lacks
+    if conflict is not None:
+        raise SpecError(dfield, conflict)
     if backend == "warp" and importlib.util.find_spec("mujoco_warp") is None:
         raise SpecError(bfield, "warp needs the warp extra: pip install -e .[warp]")
     if device == "cuda" and not _cuda_visible():
@@ -65,9 +69,6 @@ def make_env(
     The C backend's `nthread` means nothing to warp (one batched Data); `lowlevel_policy` walks the
     Go2 on either backend."""
     check_available(backend, device)
-    conflict = backend_conflict(backend, device)
-    if conflict is not None:
-        raise SpecError(f"train.{conflict[0]}", conflict[1])
     if backend == "mujoco":
         from caiman.sim.env import PushEnv
 

@@ -171,11 +171,28 @@ REWARDS: dict[str, RewardFn] = {
 assert tuple(REWARDS) == REWARD_TERMS, "caiman.spec.lowlevel.REWARD_TERMS must list the env's reward terms"
 
 
+def _ops(x):
+    """(einsum, row norm, empty(*shape) like x) of x's array library. The policy interface below takes
+    numpy arrays (the C backend, the LL trainer) or torch tensors on any device (the warp backend);
+    numpy's ops are the ones these functions always ran, and torch is imported only for tensors."""
+    if isinstance(x, np.ndarray):
+        return np.einsum, lambda a: np.linalg.norm(a, axis=1, keepdims=True), lambda *shape: np.empty(shape)
+    torch = _torch()
+    return torch.einsum, lambda a: torch.linalg.vector_norm(a, dim=1, keepdim=True), x.new_empty
+
+
+def _torch():
+    import torch  # only for tensor inputs: the numpy callers never load it here
+
+    return torch
+
+
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """(N, 3, 3) rotation matrices (body to world) of (N, 4) quaternions (w, x, y, z), normalised."""
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    _, norm, empty = _ops(q)
+    q = q / norm(q)
     w, x, y, z = q.T
-    m = np.empty((len(q), 3, 3))
+    m = empty(len(q), 3, 3)
     m[:, 0, 0] = 1 - 2 * (y * y + z * z)
     m[:, 0, 1] = 2 * (x * y - w * z)
     m[:, 0, 2] = 2 * (x * z + w * y)
@@ -202,9 +219,10 @@ def nominal_targets(control: ControlSpec, model: mujoco.MjModel) -> np.ndarray:
 
 def zero_nonfinite(actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(actions with every row that holds a NaN or inf set to 0, (N,) bool: the rows that were finite)."""
-    finite = np.isfinite(actions).all(axis=1)
+    xp = np if isinstance(actions, np.ndarray) else _torch()
+    finite = xp.isfinite(actions).all(axis=1)
     if not finite.all():
-        actions = np.where(finite[:, None], actions, 0.0)  # such an env holds its nominal pose
+        actions = xp.where(finite[:, None], actions, 0.0)  # such an env holds its nominal pose
     return actions, finite
 
 
@@ -214,7 +232,7 @@ def joint_targets(
     """(clipped actions, PD targets nominal + action_scale * clipped), (N, 12) each; MuJoCo clamps the
     targets to the actuators' ctrlrange."""
     clip = control.action_clip
-    a = np.clip(actions, -clip, clip)
+    a = actions.clip(-clip, clip)  # np.clip's method form, which torch tensors have too
     return a, nominal + control.action_scale * a
 
 
@@ -232,10 +250,11 @@ def policy_observation(
     order), command (N, 3) the (vx, vy, wz) to track in the base frame, action (N, 12) the previous
     clipped action; rot (N, 3, 3) the base's rotation if the caller has it (quat_to_matrix of qpos).
     """
+    einsum, _, empty = _ops(qpos)
     if rot is None:
         rot = quat_to_matrix(qpos[:, 3:7])
-    clean = np.empty((len(qpos), POLICY_DIM))
-    clean[:, OBS_LAYOUT["base_lin_vel"]] = np.einsum("nji,nj->ni", rot, qvel[:, 0:3])
+    clean = empty(len(qpos), POLICY_DIM)
+    clean[:, OBS_LAYOUT["base_lin_vel"]] = einsum("nji,nj->ni", rot, qvel[:, 0:3])
     clean[:, OBS_LAYOUT["base_ang_vel"]] = qvel[:, 3:6]
     clean[:, OBS_LAYOUT["projected_gravity"]] = -rot[:, 2, :]
     clean[:, OBS_LAYOUT["command"]] = command
@@ -248,11 +267,9 @@ def policy_observation(
 def falls(t: TerminationSpec, rot: np.ndarray, height: np.ndarray, trunk: np.ndarray) -> np.ndarray:
     """(N,) bool: the robots that fell by the spec's termination terms, from the base rotation (N, 3, 3),
     the base height (N,) and whether the trunk touched the ground (N,) bool."""
-    fell = np.zeros(len(height), bool)
-    if t.trunk_contact:
-        fell |= trunk
+    fell = trunk | False if t.trunk_contact else trunk & False  # a new array (numpy or torch)
     if t.max_tilt is not None:
-        fell |= rot[:, 2, 2] < np.cos(t.max_tilt)
+        fell = fell | (rot[:, 2, 2] < np.cos(t.max_tilt))
     if t.min_base_height is not None:
-        fell |= height < t.min_base_height
+        fell = fell | (height < t.min_base_height)
     return fell

@@ -63,7 +63,7 @@ class RunSpec(Strict):
         source = f"{self.experiment}: {self.task.name} x {self.method.name}"
         conflict = backend_conflict(self.train.backend, self.train.device)
         if conflict is not None:
-            raise SpecError(source, conflict[1], f"train.{conflict[0]}")
+            raise SpecError(source, conflict, "train.device")
         return self
 
     @model_validator(mode="after")

@@ -24,12 +24,12 @@ from caiman.spec.memory import memory_estimate, memory_problem
 # --------------------------------------------------------------------------- training
 
 
-def backend_conflict(backend: str, device: str) -> tuple[str, str] | None:
-    """The rule that spans the physics backend and the device (cuda needs warp), in one place (specs,
-    make_env and `caiman bench env` apply it): None when they fit, else ("device", why), for the
-    caller to name its own field."""
+def backend_conflict(backend: str, device: str) -> str | None:
+    """The rule that spans the physics backend and the device (cuda needs warp), in one place: RunSpec
+    applies it, and caiman.sim.backend.check_available (make_env, `caiman bench env`). None when they
+    fit, else why the device does not fit, for the caller to name its own device field."""
     if device == "cuda" and backend != "warp":
-        return "device", f"cuda needs backend warp, not {backend!r}; allowed with {backend}: cpu"
+        return f"cuda needs backend warp, not {backend!r}; allowed with {backend}: cpu"
     return None
 
 

@@ -117,9 +117,6 @@ class WarpPushEnv(VecEnv):
                 self.wm.opt.deterministic = deterministic
             self.wd = mjw.put_data(m, mujoco.MjData(m), nworld=n, nconmax=self.nconmax, njmax=self.njmax)
             self._samples_wp = wp.zeros((self.nstep, n, m.nsensordata), dtype=float)
-            # one LL step's substeps (the Go2's graph writes here; copied into the HL step's samples)
-            nsub = 1 if task.robot == "planar" else round(task.ll_dt / float(m.opt.timestep))
-            self._stage_wp = wp.zeros((nsub, n, m.nsensordata), dtype=float)
             self._reset_mask = torch.zeros(n, dtype=torch.bool, device=dev)
             self._reset_mask_wp = wp.from_torch(self._reset_mask)
         view = wp.to_torch
@@ -127,7 +124,6 @@ class WarpPushEnv(VecEnv):
         self._qpos, self._qvel, self._ctrl = view(d.qpos), view(d.qvel), view(d.ctrl)
         self._mocap, self._overflow = view(d.mocap_pos), view(d.overflow)
         self._samples = view(self._samples_wp)  # (nstep, N, nsensordata)
-        self._stage = view(self._stage_wp)
         # sensordata sampled at every physics step of the last HL step, (N, nstep, nsensordata): a view
         self.last_samples = self._samples.permute(1, 0, 2)
         self._mview = {f: view(getattr(self.wm, f)) for f in self._dr_fields}
@@ -213,7 +209,8 @@ class WarpPushEnv(VecEnv):
             unstable |= fell
         contact = (self._samples[:, :, self._contact_col] > 0).any(dim=0)
 
-        s = self._state()
+        state = self._state()
+        s = state[0]
         dist = torch.hypot(s[:, 3] - self.target[:, 0], s[:, 4] - self.target[:, 1])
         success = (dist < self.task.success_threshold) & ~unstable
         if unstable.any():  # a finite stand-in: consumers filter these rows by extras["unstable"]
@@ -231,7 +228,7 @@ class WarpPushEnv(VecEnv):
             self._reset_ids(done_ids)
             self._obs = self._observations()
         else:
-            self._obs = self._observations(s)
+            self._obs = self._observations(state)
         n_unstable = int(unstable.sum())
         self.unstable_resets += n_unstable
 
@@ -346,8 +343,10 @@ class WarpPushEnv(VecEnv):
         p[:, 2] = _wrap(p[:, 2])
         return p.cpu().numpy()
 
-    def _state(self) -> torch.Tensor:
-        """s_h (N, 12) float64: robot pose, object pose, robot (vx, vy, wz), object velocity; yaws wrapped."""
+    def _state(self) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        """s_h (N, 12) float64: robot pose, object pose, robot (vx, vy, wz), object velocity; yaws
+        wrapped. With it the robot's world linear and angular velocities (N, 3) each, which the
+        observations use too."""
         s = torch.empty(self.num_envs, STATE.width, dtype=torch.float64, device=self.device)
         s[:, STATE.robot_pose] = self.lowlevel.pose()
         s[:, STATE.object_pose] = self._qpos[:, self._oq].double()
@@ -357,14 +356,15 @@ class WarpPushEnv(VecEnv):
         s[:, v.stop - 1] = ang[:, 2]  # wz
         s[:, STATE.object_velocity] = self._qvel[:, self._ov].double()
         s[:, [STATE.robot_yaw, STATE.object_yaw]] = _wrap(s[:, [STATE.robot_yaw, STATE.object_yaw]])
-        return s
+        return s, (lin, ang)
 
-    def _observations(self, s: torch.Tensor | None = None) -> TensorDict:
-        """The observation groups; s is s_h when the caller has it and no env was reset since."""
-        s = self._state() if s is None else s
+    def _observations(
+        self, state: tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]] | None = None
+    ) -> TensorDict:
+        """The observation groups; state is _state()'s when the caller has it and no env was reset since."""
+        s, (lin, ang) = self._state() if state is None else state
         self._last_state = s
         n = self.num_envs
-        lin, ang = self.lowlevel.velocity()
         poses = s[:, STATE.robot_pose.start : STATE.object_pose.stop]  # robot and object: adjacent in s_h
         policy = torch.cat([lin, ang, poses, self.target, self.prev_action, self._walls], dim=1).float()
         robot = self.lowlevel.joint_state(s[:, STATE.robot_pose])

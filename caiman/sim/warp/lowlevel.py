@@ -8,9 +8,9 @@ The same two low levels as the C backend's caiman.sim.lowlevel, on torch views o
   substeps (one captured graph per LL step, replayed ll_per_hl times); a fall (the LL spec's
   termination, tested after every LL step) is reported like the C backend's Advance.fell.
 
-The Go2's observation, joint targets and fall test are the torch forms of the numpy functions in
-caiman.sim.go2_velocity_terms that the C backend and the LL trainer use (tested equal to them), so a
-policy runs on warp on the inputs it was trained on.
+The Go2's observation, joint targets and fall test are the functions of caiman.sim.go2_velocity_terms
+that the C backend and the LL trainer use (they take torch tensors too; tested equal to the numpy
+results), so a policy runs on warp on the inputs it was trained on.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from caiman.sim import go2_velocity_terms as llterms
 from caiman.sim.robots import go2
 from caiman.sim.robots.planar import COMMAND_ACTUATORS
 from caiman.sim.robots.planar import JOINTS as PLANAR_JOINTS
-from caiman.spec.lowlevel import ControlSpec, TerminationSpec
+from caiman.sim.warp.runtime import wp
 
 if TYPE_CHECKING:
     from caiman.sim.lowlevel.go2_policy import Go2Policy
@@ -93,63 +93,6 @@ class WarpPlanar:
         """No memory of its own."""
 
 
-# --------------------------------------------------------------------------- the Go2's terms in torch
-
-
-def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
-    """llterms.quat_to_matrix on torch: (N, 3, 3) body-to-world rotations of (N, 4) wxyz quaternions."""
-    q = q / torch.linalg.vector_norm(q, dim=1, keepdim=True)
-    w, x, y, z = q.unbind(1)
-    rows = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ]
-    return torch.stack([torch.stack(r, dim=1) for r in rows], dim=1)
-
-
-def policy_observation(
-    qpos: torch.Tensor,
-    qvel: torch.Tensor,
-    command: torch.Tensor,
-    action: torch.Tensor,
-    stand_joints: torch.Tensor,
-    rot: torch.Tensor,
-) -> torch.Tensor:
-    """llterms.policy_observation on torch: the clean (N, 48) LL observation (OBS_LAYOUT order)."""
-    lay = llterms.OBS_LAYOUT
-    clean = qpos.new_empty(len(qpos), llterms.POLICY_DIM)
-    clean[:, lay["base_lin_vel"]] = torch.einsum("nji,nj->ni", rot, qvel[:, 0:3])
-    clean[:, lay["base_ang_vel"]] = qvel[:, 3:6]
-    clean[:, lay["projected_gravity"]] = -rot[:, 2, :]
-    clean[:, lay["command"]] = command
-    clean[:, lay["joint_pos"]] = qpos[:, 7:19] - stand_joints
-    clean[:, lay["joint_vel"]] = qvel[:, 6:18]
-    clean[:, lay["prev_action"]] = action
-    return clean
-
-
-def joint_targets(
-    actions: torch.Tensor, nominal: torch.Tensor, control: ControlSpec
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """llterms.joint_targets on torch, rows with a NaN or inf zeroed first (llterms.zero_nonfinite)."""
-    actions = torch.where(torch.isfinite(actions).all(dim=1, keepdim=True), actions, 0.0)
-    a = actions.clamp(-control.action_clip, control.action_clip)
-    return a, nominal + control.action_scale * a
-
-
-def falls(t: TerminationSpec, rot: torch.Tensor, height: torch.Tensor, trunk: torch.Tensor) -> torch.Tensor:
-    """llterms.falls on torch: (N,) bool, the robots that fell by the spec's termination terms."""
-    fell = torch.zeros_like(trunk)
-    if t.trunk_contact:
-        fell |= trunk
-    if t.max_tilt is not None:
-        fell |= rot[:, 2, 2] < np.cos(t.max_tilt)
-    if t.min_base_height is not None:
-        fell |= height < t.min_base_height
-    return fell
-
-
 class WarpGo2:
     """The Go2 under its TorchScript LL policy ((N, 48) -> (N, 12)), as caiman.sim.lowlevel.go2."""
 
@@ -195,9 +138,13 @@ class WarpGo2:
         self.stand_joints = torch.as_tensor(go2.standing_joints(), device=dev)
         self._stand = torch.as_tensor(standalone.key_qpos[standalone.key("stand").id].copy(), device=dev)
         self.action = torch.zeros(env.num_envs, 12, dtype=torch.float64, device=dev)
+        # one LL step's sensordata (its graph writes here; copied into the HL step's samples)
+        with wp.ScopedDevice(env._wpdev):
+            self._stage_wp = wp.zeros((self.nsub, env.num_envs, m.nsensordata), dtype=float)
+        self._stage = wp.to_torch(self._stage_wp)
 
     def _rot(self) -> torch.Tensor:
-        return quat_to_matrix(self.env._qpos[:, self._q.start + 3 : self._q.start + 7].double())
+        return llterms.quat_to_matrix(self.env._qpos[:, self._q.start + 3 : self._q.start + 7].double())
 
     def advance(self, cmd: torch.Tensor) -> torch.Tensor:
         """The HL step's LL steps under commands cmd (N, 3) float64; returns which robots fell."""
@@ -205,7 +152,7 @@ class WarpGo2:
         fell = torch.zeros(e.num_envs, dtype=torch.bool, device=e.device)
         rot = self._rot()
         for k in range(self.nll):
-            obs = policy_observation(
+            obs = llterms.policy_observation(
                 e._qpos[:, self._q].double(),
                 e._qvel[:, self._dq].double(),
                 cmd,
@@ -215,14 +162,15 @@ class WarpGo2:
             )
             with torch.inference_mode():
                 out = self.policy(obs.float())
-            a, targets = joint_targets(out.double().reshape(e.num_envs, 12), self.nominal, c)
+            a, _ = llterms.zero_nonfinite(out.double().reshape(e.num_envs, 12))
+            a, targets = llterms.joint_targets(a, self.nominal, c)
             e._ctrl[:, self._u] = targets.float()
-            e._run_physics("ll", self.nsub, e._stage_wp)
-            e._samples[k * self.nsub : (k + 1) * self.nsub] = e._stage
+            e._run_physics("ll", self.nsub, self._stage_wp)
+            e._samples[k * self.nsub : (k + 1) * self.nsub] = self._stage
             self.action.copy_(a)  # in place: `a` may be an inference tensor (the trainer's rollout)
             rot = self._rot()
-            trunk = (e._stage[:, :, self._trunk_col] > 0).any(dim=0)
-            fell |= falls(self.spec.termination, rot, e._qpos[:, self._q.start + 2].double(), trunk)
+            trunk = (self._stage[:, :, self._trunk_col] > 0).any(dim=0)
+            fell |= llterms.falls(self.spec.termination, rot, e._qpos[:, self._q.start + 2].double(), trunk)
         return fell
 
     def pose(self) -> torch.Tensor:
