@@ -263,13 +263,19 @@ def test_duplicate_runs_of_a_hash_prefer_the_finished_one(tmp_path, monkeypatch)
 
 @pytest.mark.parametrize("experiment", ["paper-fig4", "paper-cart", "paper-transfer"])
 def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path, monkeypatch) -> None:
-    """The committed first-reproduction exports were made with the axis-aligned box friction and the
-    cart's rolling friction 0.03: with those overrides every run matches its spec and the tables come out byte-identical;
-    under the current default physics none does (a new sweep retrains every run)."""
+    """The committed first-reproduction exports were made with the axis-aligned box friction, the
+    cart's rolling friction 0.03 and the unbounded action mean with std 1.0: with those overrides every
+    run matches its spec and the tables come out byte-identical; under the current paper profile and
+    physics none does (a new sweep retrains every run)."""
     monkeypatch.delenv("CAIMAN_CATALOG", raising=False)
     committed = REPO / "reports" / experiment
     # and the cart's rolling friction before the coasting rule (a box's default, so no-op on boxes)
-    legacy = {"task.object.ground_friction": "axis_aligned", "task.object.rolling_friction": 0.03}
+    legacy = {
+        "task.object.ground_friction": "axis_aligned",
+        "task.object.rolling_friction": 0.03,
+        "train.action.bound": "clip",
+        "train.ppo.init_noise_std": 1.0,
+    }
     res = build_report(
         experiment, None, tmp_path / "old", committed / "histories.csv", render_tasks=False, overrides=legacy
     )

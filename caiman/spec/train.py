@@ -59,9 +59,9 @@ class PPOSpec(Strict):
     )
     init_noise_std: PositiveFloat = Field(
         default=1.0,
-        description="initial action std (-). Diagnosis rung E1 (reports/diagnosis/README.md): 0.5 with "
-        "train.action.bound tanh let CAIMAN learn single_object on every seed; not adopted as the default "
-        "until it is checked for the other methods",
+        description="initial action std (-). The paper profiles set 0.5 with train.action.bound tanh "
+        "(diagnosis rungs E1, E1b, E1c, reports/diagnosis/README.md); the default is the first "
+        "reproduction's, so its runs keep their identity",
     )
 
 
@@ -90,9 +90,9 @@ class ActionSpec(Strict):
     bound: Literal["clip", "tanh"] = Field(
         default="clip",
         description="clip: an unbounded Gaussian mean, each sample clipped to the command limits L in "
-        "the env; tanh: the mean is L*tanh(mu/L) (inside the limits), samples still clipped. Diagnosis rung "
-        "E1: tanh with ppo.init_noise_std 0.5 was the only arm whose every CAIMAN seed learned single_object "
-        "with commands off their limits; not the default until checked for the other methods",
+        "the env; tanh: the mean is L*tanh(mu/L) (inside the limits), samples still clipped. The paper "
+        "profiles set tanh with ppo.init_noise_std 0.5 (diagnosis rungs E1, E1b, E1c: no method lost, "
+        "CAIMAN and RND-object learned single_object on every seed); the default is the first reproduction's",
     )
     rate_penalty_on: Literal["command", "action"] = Field(
         default="command",

@@ -6,10 +6,13 @@
 # minibatch holds 10 240 samples. Evaluation runs 800 episodes on 800 envs at once.
 #
 # What it needs: a CUDA GPU, the warp extra (`pip install -e .[warp]`: warp-lang and mujoco-warp) and
-# the planar robot (the Go2 low level runs on the C backend only). Without a GPU every command that
+# either robot (the planar base, or the Go2 under its committed low-level policy). Without a GPU every command that
 # resolves this profile stops with one line naming train.device. The CUDA path has not been run on
 # a GPU yet (no GPU where it was written): the CPU device runs the same code and is parity-tested
-# against the C backend (tests/test_warp_parity.py, tests/test_warp_training.py).
+# against the C backend (tests/test_warp_parity.py, tests/test_warp_training.py, tests/test_warp_go2.py).
+#
+# The HL action handling is the `paper` profile's (mean bounded by L*tanh, initial std 0.5; adopted
+# from diagnosis rungs E1, E1b and E1c, the reason in registry/profiles/paper.yaml).
 description: >-
   The paper's iterations, evaluation and physics with 4096 envs on MuJoCo Warp on a CUDA GPU (needs
   the warp extra and a GPU; why: registry/profiles/paper-gpu.yaml).
@@ -18,3 +21,5 @@ set:
   train.eval_num_envs: 800
   train.backend: warp
   train.device: cuda
+  train.action.bound: tanh
+  train.ppo.init_noise_std: 0.5

@@ -19,8 +19,21 @@
 # (~240 core-hours, ~5 days of this machine, for the 42 wall and transfer runs). So the wall results
 # are measured at 128 envs, complete, and reports/README.md says that they do not test the paper's
 # wall claims at the paper's scale.
+#
+# The HL action handling (adopted 2026-12-23 from diagnosis rungs E1, E1b and E1c,
+# reports/diagnosis/README.md; the paper does not state it): the Gaussian's mean is bounded by
+# L*tanh(mu/L) inside the command limits L, and its initial std is 0.5 instead of 1.0 (at or above
+# the limits 1.0 / 0.6 / 1.2, so most samples were clipped). With the unbounded mean and std 1.0,
+# 71-98 % of the final commands sat at a limit, and CAIMAN lost a single_object seed (0.016). With
+# both changes every CAIMAN seed learned single_object (0.958 / 0.951 / 0.555, saturation <= 0.14),
+# RND-object went 0.044 -> 0.741 mean (every seed), and heuristics, where it learns at all (E1c,
+# the legacy box friction), 0.020 -> 0.346; the rule written before the runs (no method loses) is
+# met. The spec defaults stay the first reproduction's (clip, 1.0), so its runs keep their
+# identity; its exports record those two values in their export.json.
 description: >-
   The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics with 128 envs,
   chosen for a 2-core machine: the three paper experiments in about 8-12 h (why: registry/profiles/paper.yaml).
 set:
   train.num_envs: 128
+  train.action.bound: tanh
+  train.ppo.init_noise_std: 0.5
