@@ -21,6 +21,8 @@ copy a training run pinned).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 import torch
@@ -34,6 +36,65 @@ from caiman.spec import TaskSpec
 from caiman.spec.lowlevel import LowLevelSpec
 
 ROOT_JOINT = "robot_root"
+
+
+@dataclass(frozen=True)
+class Go2Layout:
+    """Where the Go2 sits in an HL scene's model, and the LL spec's poses: one check for both backends."""
+
+    q: slice  # qpos: base position, quaternion wxyz, 12 joint angles (19)
+    dq: slice  # qvel: base linear and angular velocity, 12 joint velocities (18)
+    u: slice  # the 12 position servos
+    trunk_col: int  # the trunk-contact sensor's column in sensordata
+    nsub: int  # physics substeps per LL step
+    nll: int  # LL steps per HL step
+    nominal: np.ndarray  # (12,) PD targets at zero action
+    stand_joints: np.ndarray  # (12,) the standing joint angles (an LL observation's reference)
+    stand: np.ndarray  # the LL env's "stand" keyframe qpos (MJCF precision): base height and joints
+
+
+def go2_layout(task: TaskSpec, model: mujoco.MjModel, spec: LowLevelSpec) -> Go2Layout:
+    """The Go2's layout in `model`, checked against the LL spec it was trained under: its control_dt
+    is the task's ll_dt, its physics_dt the scene's timestep, its servos' gains the spec's, and its
+    joints and actuators contiguous (so both backends address them as slices)."""
+    t, c = spec.timing, spec.control
+    dt = float(model.opt.timestep)
+    if abs(task.ll_dt - t.control_dt) > 1e-9:
+        raise SpecError(
+            f"task {task.name}",
+            f"the Go2 low level steps every {t.control_dt} s (its control_dt), got {task.ll_dt}",
+            "ll_dt",
+        )
+    if abs(dt - t.physics_dt) > 1e-12:
+        raise ValueError(f"the scene's timestep {dt} is not the low level's physics_dt {t.physics_dt}")
+    jid = model.joint(ROOT_JOINT).id
+    q0, v0 = int(model.jnt_qposadr[jid]), int(model.jnt_dofadr[jid])
+    qadr = [int(model.jnt_qposadr[model.joint(j).id]) for j in go2.JOINT_NAMES]
+    vadr = [int(model.jnt_dofadr[model.joint(j).id]) for j in go2.JOINT_NAMES]
+    uadr = [model.actuator(a).id for a in go2.ACTUATOR_NAMES]
+    if qadr != list(range(q0 + 7, q0 + 19)) or vadr != list(range(v0 + 6, v0 + 18)):
+        raise ValueError("the Go2's free joint and leg joints must be contiguous in qpos and qvel")
+    if uadr != list(range(uadr[0], uadr[0] + 12)):
+        raise ValueError("the Go2's actuators must be contiguous")
+    u = slice(uadr[0], uadr[0] + 12)
+    kp, kd = model.actuator_gainprm[u, 0], -model.actuator_biasprm[u, 2]
+    if not (np.allclose(kp, c.kp) and np.allclose(kd, c.kd)):
+        raise ValueError(
+            f"the scene's Go2 servos (kp {kp[0]:g}, kd {kd[0]:g}) are not the low level's "
+            f"(kp {c.kp:g}, kd {c.kd:g})"
+        )
+    standalone = llterms.lowlevel_model(spec)
+    return Go2Layout(
+        q=slice(q0, q0 + 19),
+        dq=slice(v0, v0 + 18),
+        u=u,
+        trunk_col=int(model.sensor_adr[model.sensor(go2.TRUNK_SENSOR).id]),
+        nsub=t.substeps,
+        nll=task.ll_per_hl,
+        nominal=llterms.nominal_targets(c, standalone),
+        stand_joints=go2.standing_joints(),
+        stand=standalone.key_qpos[standalone.key("stand").id].copy(),
+    )
 
 
 class Go2LowLevel(LowLevel):
@@ -53,44 +114,10 @@ class Go2LowLevel(LowLevel):
         self.policy = policy
         self.spec = spec
         self.source = source
-        t, c = self.spec.timing, self.spec.control
-        dt = float(model.opt.timestep)
-        if abs(task.ll_dt - t.control_dt) > 1e-9:
-            raise SpecError(
-                f"task {task.name}",
-                f"the Go2 low level steps every {t.control_dt} s (its control_dt), got {task.ll_dt}",
-                "ll_dt",
-            )
-        if abs(dt - t.physics_dt) > 1e-12:
-            raise ValueError(f"the scene's timestep {dt} is not the low level's physics_dt {t.physics_dt}")
-        self.nsub = t.substeps
-        self.nll = task.ll_per_hl
-
-        jid = model.joint(ROOT_JOINT).id
-        q0, v0 = int(model.jnt_qposadr[jid]), int(model.jnt_dofadr[jid])
-        qadr = [int(model.jnt_qposadr[model.joint(j).id]) for j in go2.JOINT_NAMES]
-        vadr = [int(model.jnt_dofadr[model.joint(j).id]) for j in go2.JOINT_NAMES]
-        uadr = [model.actuator(a).id for a in go2.ACTUATOR_NAMES]
-        if qadr != list(range(q0 + 7, q0 + 19)) or vadr != list(range(v0 + 6, v0 + 18)):
-            raise ValueError("the Go2's free joint and leg joints must be contiguous in qpos and qvel")
-        if uadr != list(range(uadr[0], uadr[0] + 12)):
-            raise ValueError("the Go2's actuators must be contiguous")
-        self._q = slice(q0, q0 + 19)
-        self._dq = slice(v0, v0 + 18)
-        self._u = slice(uadr[0], uadr[0] + 12)
-        kp = model.actuator_gainprm[self._u, 0]
-        kd = -model.actuator_biasprm[self._u, 2]
-        if not (np.allclose(kp, c.kp) and np.allclose(kd, c.kd)):
-            raise ValueError(
-                f"the scene's Go2 servos (kp {kp[0]:g}, kd {kd[0]:g}) are not the low level's "
-                f"(kp {c.kp:g}, kd {c.kd:g})"
-            )
-        self._trunk_col = int(model.sensor_adr[model.sensor(go2.TRUNK_SENSOR).id])
-        self.stand_joints = go2.standing_joints()
-        standalone = llterms.lowlevel_model(self.spec)
-        self.nominal = llterms.nominal_targets(c, standalone)
-        # the LL env's reset pose, as its keyframe holds it (MJCF precision): base height and joints
-        self._stand = standalone.key_qpos[standalone.key("stand").id].copy()
+        lay = go2_layout(task, model, spec)
+        self.nsub, self.nll = lay.nsub, lay.nll
+        self._q, self._dq, self._u, self._trunk_col = lay.q, lay.dq, lay.u, lay.trunk_col
+        self.stand_joints, self.nominal, self._stand = lay.stand_joints, lay.nominal, lay.stand
         self.action = np.zeros((0, 12))
 
     def attach(self, batch: mjbatch.Batch) -> None:

@@ -21,9 +21,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
-from caiman.errors import SpecError
 from caiman.sim import go2_velocity_terms as llterms
-from caiman.sim.robots import go2
+from caiman.sim.lowlevel.go2 import go2_layout
 from caiman.sim.robots.planar import COMMAND_ACTUATORS
 from caiman.sim.robots.planar import JOINTS as PLANAR_JOINTS
 from caiman.sim.warp.runtime import wp
@@ -34,8 +33,6 @@ if TYPE_CHECKING:
 # the WarpPushEnv a low level drives (its torch views, buffers and _run_physics): not imported, since
 # the env module imports this one
 WarpEnv = Any
-
-GO2_ROOT = "robot_root"
 
 
 def _contiguous(ids: list[int], what: str) -> slice:
@@ -107,36 +104,13 @@ class WarpGo2:
         self.policy = (
             policy.module if env.device.type == "cpu" else copy.deepcopy(policy.module).to(env.device)
         )
-        t, c = spec.timing, spec.control
-        if abs(task.ll_dt - t.control_dt) > 1e-9:
-            raise SpecError(
-                f"task {task.name}",
-                f"the Go2 low level steps every {t.control_dt} s, got {task.ll_dt}",
-                "ll_dt",
-            )
-        if abs(float(m.opt.timestep) - t.physics_dt) > 1e-12:
-            raise ValueError(f"the scene's timestep {m.opt.timestep} is not the low level's {t.physics_dt}")
-        self.nsub, self.nll = t.substeps, task.ll_per_hl
-        root = m.joint(GO2_ROOT).id
-        q0, v0 = int(m.jnt_qposadr[root]), int(m.jnt_dofadr[root])
-        self._q = _contiguous(
-            [q0 + i for i in range(7)] + [int(m.jnt_qposadr[m.joint(j).id]) for j in go2.JOINT_NAMES],
-            "the Go2's qpos",
-        )
-        self._dq = _contiguous(
-            [v0 + i for i in range(6)] + [int(m.jnt_dofadr[m.joint(j).id]) for j in go2.JOINT_NAMES],
-            "the Go2's qvel",
-        )
-        self._u = _contiguous([m.actuator(a).id for a in go2.ACTUATOR_NAMES], "the Go2's actuators")
-        kp, kd = m.actuator_gainprm[self._u, 0], -m.actuator_biasprm[self._u, 2]
-        if not (np.allclose(kp, c.kp) and np.allclose(kd, c.kd)):
-            raise ValueError(f"the scene's Go2 servos (kp {kp[0]:g}, kd {kd[0]:g}) are not the low level's")
-        self._trunk_col = int(m.sensor_adr[m.sensor(go2.TRUNK_SENSOR).id])
-        standalone = llterms.lowlevel_model(spec)
+        lay = go2_layout(task, m, spec)
+        self.nsub, self.nll = lay.nsub, lay.nll
+        self._q, self._dq, self._u, self._trunk_col = lay.q, lay.dq, lay.u, lay.trunk_col
         dev = env.device
-        self.nominal = torch.as_tensor(llterms.nominal_targets(c, standalone), device=dev)
-        self.stand_joints = torch.as_tensor(go2.standing_joints(), device=dev)
-        self._stand = torch.as_tensor(standalone.key_qpos[standalone.key("stand").id].copy(), device=dev)
+        self.nominal = torch.as_tensor(lay.nominal, device=dev)
+        self.stand_joints = torch.as_tensor(lay.stand_joints, device=dev)
+        self._stand = torch.as_tensor(lay.stand, device=dev)
         self.action = torch.zeros(env.num_envs, 12, dtype=torch.float64, device=dev)
         # one LL step's sensordata (its graph writes here; copied into the HL step's samples)
         with wp.ScopedDevice(env._wpdev):
