@@ -264,7 +264,8 @@ def test_duplicate_runs_of_a_hash_prefer_the_finished_one(tmp_path, monkeypatch)
 @pytest.mark.parametrize("experiment", ["paper-fig4", "paper-cart", "paper-transfer"])
 def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path, monkeypatch) -> None:
     """The committed first-reproduction exports were made with the axis-aligned box friction, the
-    cart's rolling friction 0.03 and the unbounded action mean with std 1.0: with those overrides every
+    cart's rolling friction 0.03, the unbounded action mean with std 1.0 and PPO's adaptive learning rate
+    from 1e-3 with normalised inputs: with those overrides every
     run matches its spec and the tables come out byte-identical; under the current paper profile and
     physics none does (a new sweep retrains every run)."""
     monkeypatch.delenv("CAIMAN_CATALOG", raising=False)
@@ -275,6 +276,9 @@ def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path,
         "task.object.rolling_friction": 0.03,
         "train.action.bound": "clip",
         "train.ppo.init_noise_std": 1.0,
+        "train.ppo.schedule": "adaptive",
+        "train.ppo.learning_rate": 1e-3,
+        "train.policy.obs_normalization": True,
     }
     res = build_report(
         experiment, None, tmp_path / "old", committed / "histories.csv", render_tasks=False, overrides=legacy

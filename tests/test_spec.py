@@ -344,3 +344,52 @@ def test_fields_a_bonus_never_reads_are_not_part_of_its_hash(catalog: Catalog) -
             assert spec.method.model_dump() != old.method.model_dump()  # the spec itself keeps the value
     bonuses = {s.method.bonus for s in base.values()}
     assert bonuses == {"cai", "rnd", "heuristic"}
+
+
+def test_a_profiles_defaults_sit_beneath_the_experiments_set_and_its_budget_above(tmp_path: Path) -> None:
+    """A profile's `defaults` (the design choices it adopts) give way to an experiment's and a group's
+    `set`, so a diagnosis arm keeps what it pins; its `set` (the budget) wins over both; --set wins over all."""
+    (tmp_path / "profiles").mkdir()
+    (tmp_path / "experiments").mkdir()
+    (tmp_path / "profiles" / "mine.yaml").write_text(
+        "set: {train.num_envs: 32}\n"
+        "defaults: {train.ppo.init_noise_std: 0.5, train.ppo.learning_rate: 3.0e-4, train.action.bound: tanh}\n"
+    )
+    (tmp_path / "experiments" / "arms.yaml").write_text(
+        "seeds: [0]\n"
+        "set: {train.ppo.init_noise_std: 0.7, train.num_envs: 64}\n"
+        "groups:\n"
+        "  - {tasks: [single_object], methods: [caiman], variant: pinned, set: {train.ppo.learning_rate: 1.0e-4}}\n"
+        "  - {tasks: [single_object], methods: [caiman], variant: plain}\n"
+    )
+    catalog = Catalog([tmp_path])
+    runs = {r.variant: r for r in expand(catalog, "arms", "mine")}
+    pinned, plain = runs["pinned"].train, runs["plain"].train
+    assert (pinned.ppo.init_noise_std, pinned.ppo.learning_rate, pinned.action.bound) == (0.7, 1e-4, "tanh")
+    assert (plain.ppo.init_noise_std, plain.ppo.learning_rate) == (0.7, 3e-4)
+    assert pinned.num_envs == plain.num_envs == 32
+    over = expand(catalog, "arms", "mine", {"train.num_envs": 8, "train.ppo.learning_rate": 1e-3})
+    assert {(r.train.num_envs, r.train.ppo.learning_rate) for r in over} == {(8, 1e-3)}
+
+
+_DIAGNOSIS_EXPORTS = sorted((REPO / "reports" / "diagnosis").glob("*/histories.csv"))
+
+
+@pytest.mark.parametrize("histories", _DIAGNOSIS_EXPORTS, ids=[p.parent.name for p in _DIAGNOSIS_EXPORTS])
+def test_every_committed_diagnosis_run_still_resolves_from_its_rung(
+    catalog: Catalog, histories: Path
+) -> None:
+    """A change of a profile or a default must not change what a committed rung's arms are: each
+    exported run's hash is one its rung YAML resolves to today, under the export's profile and overrides."""
+    import pandas as pd
+
+    from caiman.report.manifest import read_manifest
+
+    manifest = read_manifest(histories)
+    rung = REPO / "experiments" / "diagnosis" / f"{histories.parent.name}.yaml"
+    runs = expand(catalog, str(rung), manifest.profile, manifest.overrides or None)
+    resolved = {r.hash: (r.task.name, r.variant, r.seed) for r in runs}
+    exported = pd.read_csv(histories, usecols=["task", "variant", "seed", "hash"], dtype={"hash": str})
+    exported = exported.drop_duplicates("hash")
+    for row in exported.itertuples():
+        assert resolved.get(row.hash) == (row.task, row.variant, row.seed), f"{rung.name}: {row}"

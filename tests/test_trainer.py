@@ -118,13 +118,17 @@ def test_policy_exports_to_torchscript(tmp_path: Path, catalog: Catalog) -> None
 
 # An easy single_object variant: the robot starts facing the box, the target is 0.9 m beyond it,
 # episodes last 8 s. Learnable in ~200 iterations of 32 envs; a uniform random policy succeeds in
-# about 1.4% of episodes (measured over 512). The action handling is pinned to the unbounded mean with
-# std 1.0: this checks that the trainer learns, and at this toy budget heuristics learns under it
-# (best 0.39) but not under the paper profile's tanh mean with std 0.5 (0.00 at every eval; at the
-# paper budget that handling is the better one, reports/diagnosis/README.md E1-E1c).
+# about 1.4% of episodes (measured over 512). The action handling and PPO are pinned to the first
+# reproduction's (unbounded mean, std 1.0, adaptive LR from 1e-3, normalised inputs): this checks that
+# the trainer learns, and at this toy budget heuristics learns under them (best 0.39) but not under
+# the paper profile's tanh mean with std 0.5 (0.00 at every eval; at the paper budget the profile's
+# choices are the better ones, reports/diagnosis/README.md E1-E2c).
 EASY = {
     "train.action.bound": "clip",
     "train.ppo.init_noise_std": 1.0,
+    "train.ppo.schedule": "adaptive",
+    "train.ppo.learning_rate": 1e-3,
+    "train.policy.obs_normalization": True,
     "task.target.xy": [2.6, 0.0],
     "task.robot_init": {"x": [0.6, 0.8], "y": [-0.2, 0.2], "yaw": [-0.3, 0.3]},
     "task.object_init": {"x": [1.5, 1.5], "y": [0.0, 0.0], "yaw": [0.0, 0.0]},

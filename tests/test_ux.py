@@ -16,8 +16,11 @@ from .tracking import run_cli
 COMMITTED = ("paper-fig4", "paper-cart", "paper-transfer")
 CSVS = ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv", "export.json")
 _FRICTION = "--set task.object.ground_friction=axis_aligned"
-_ACTION = "--set train.action.bound=clip --set train.ppo.init_noise_std=1.0"
-# the overrides each committed export records (export.json): the physics and action handling of its time
+_ACTION = (
+    "--set train.action.bound=clip --set train.policy.obs_normalization=True "
+    "--set train.ppo.init_noise_std=1.0 --set train.ppo.learning_rate=0.001 --set train.ppo.schedule=adaptive"
+)
+# the overrides each committed export records (export.json): the physics, action handling and PPO of its time
 LEGACY = {
     "paper-fig4": f"{_FRICTION} {_ACTION}",
     "paper-cart": f"{_FRICTION} --set task.object.rolling_friction=0.03 {_ACTION}",

@@ -68,22 +68,38 @@ def resolve_run(
         raise SpecError(f"{experiment}: {task} x {method}", str(err).strip().splitlines()[0]) from None
 
 
-def resolve_profile(
-    catalog: Catalog, exp: ExperimentSpec, name: str, source: str
-) -> tuple[list[Layer], ProfileSpec]:
+@dataclass(frozen=True)
+class ResolvedProfile:
+    """A profile's two layers (each the registry's entry, then the experiment's own entry of the same
+    name) and its merged seeds, iterations and description. A run applies `defaults`, then the
+    experiment's and its group's `set`, then `budget`, then --set."""
+
+    defaults: list[Layer]
+    budget: list[Layer]
+    spec: ProfileSpec
+
+    def around(self, *inner: Layer) -> list[Layer]:
+        """The layers of a run whose own layers are `inner`, in order."""
+        return [*self.defaults, *inner, *self.budget]
+
+
+def resolve_profile(catalog: Catalog, exp: ExperimentSpec, name: str, source: str) -> ResolvedProfile:
     """The registry's profile merged with the experiment's own entry of the same name."""
     known = set(catalog.names("profiles")) | set(exp.profiles)
     if name not in known:
         raise SpecError("--profile", f"unknown profile {name!r}; known: {', '.join(sorted(known))}")
-    layers: list[Layer] = []
+    defaults: list[Layer] = []
+    budget: list[Layer] = []
     merged = ProfileSpec()
     if name in catalog.names("profiles"):
         base = catalog.profile(name)
-        layers.append(Layer(catalog.source("profiles", name), base.set))
+        defaults.append(Layer(f"{catalog.source('profiles', name)}: defaults", base.defaults))
+        budget.append(Layer(catalog.source("profiles", name), base.set))
         merged = base
     own = exp.profiles.get(name)
     if own is not None:
-        layers.append(Layer(source, own.set))
+        defaults.append(Layer(f"{source}: profiles.{name}.defaults", own.defaults))
+        budget.append(Layer(source, own.set))
         merged = merged.model_copy(
             update={
                 "seeds": own.seeds if own.seeds is not None else merged.seeds,
@@ -91,7 +107,7 @@ def resolve_profile(
                 "description": own.description or merged.description,
             }
         )
-    return layers, merged
+    return ResolvedProfile(defaults, budget, merged)
 
 
 def expand(
@@ -105,11 +121,12 @@ def expand(
     profile = profile or exp.default_profile
     source = catalog.source("experiments", experiment)
     check_names(catalog, exp, source)
-    profile_layers, prof = resolve_profile(catalog, exp, profile, source)
+    resolved = resolve_profile(catalog, exp, profile, source)
+    prof = resolved.spec
     seeds = prof.seeds if prof.seeds is not None else exp.seeds
     runs: list[RunSpec] = []
     for gi, group in enumerate(exp.groups):
-        layers = [Layer(source, exp.set), Layer(f"{source}: groups[{gi}]", group.set), *profile_layers]
+        layers = resolved.around(Layer(source, exp.set), Layer(f"{source}: groups[{gi}]", group.set))
         if cli_sets:
             layers.append(Layer("--set", cli_sets))
         pin = _group_pin(catalog, group, profile, source, gi, cli_sets)
@@ -265,13 +282,15 @@ def resolve_single(
     profile: str = DEFAULT_PROFILE,
     cli_sets: dict[str, Any] | None = None,
 ) -> RunSpec:
-    """One ad-hoc run (`caiman run`) outside any experiment: registry profile, then --set."""
+    """One ad-hoc run (`caiman run`) outside any experiment: the registry profile's defaults and
+    set, then --set."""
     if profile not in catalog.names("profiles"):
         raise SpecError(
             "--profile", f"unknown profile {profile!r}; known: {', '.join(catalog.names('profiles'))}"
         )
     prof = catalog.profile(profile)
-    layers = [Layer(catalog.source("profiles", profile), prof.set)]
+    where = catalog.source("profiles", profile)
+    layers = [Layer(f"{where}: defaults", prof.defaults), Layer(where, prof.set)]
     if cli_sets:
         layers.append(Layer("--set", cli_sets))
     iterations = task_iterations(prof, task)

@@ -51,8 +51,9 @@ def transfer_specs(
     paper_source = catalog.source("experiments", PAPER_EXPERIMENT)
     check_names(catalog, paper, paper_source)
     profile = profile or paper.default_profile
-    profile_layers, prof = resolve_profile(catalog, paper, profile, paper_source)
-    layers = [*profile_layers, *([Layer("--set", cli_sets)] if cli_sets else [])]
+    resolved = resolve_profile(catalog, paper, profile, paper_source)
+    prof = resolved.spec
+    layers = [*resolved.around(), *([Layer("--set", cli_sets)] if cli_sets else [])]
     seeds = seeds if seeds is not None else (prof.seeds if prof.seeds is not None else paper.seeds)
     iterations = task_iterations(prof, target, paper.iterations)
     gi, pin = next(

@@ -245,7 +245,7 @@ def collect(
         ignored,
         where,
         exp.description,
-        resolve_profile(catalog, exp, profile, catalog.source("experiments", experiment))[1].description,
+        resolve_profile(catalog, exp, profile, catalog.source("experiments", experiment)).spec.description,
         incomplete,
     )
 

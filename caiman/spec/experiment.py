@@ -12,15 +12,23 @@ from caiman.spec.base import PositiveInt, Strict
 
 
 class ProfileSpec(Strict):
-    """A named budget applied on top of an experiment (paper, smoke, ...)."""
+    """A named budget applied on top of an experiment (paper, smoke, ...), and the design choices it
+    adopts beneath the experiment's own."""
 
     description: str = ""
     seeds: list[int] | None = Field(default=None, description="replaces the experiment's seeds")
     iterations: int | dict[str, PositiveInt] | None = Field(
         default=None, description="iterations for every task, or per task name (-)"
     )
+    defaults: dict[str, Any] = Field(
+        default_factory=dict,
+        description="dotted overrides applied before the experiment's and its groups' `set`: design "
+        "choices the profile adopts, which an experiment or a diagnosis arm that sets the field keeps",
+    )
     set: dict[str, Any] = Field(
-        default_factory=dict, description="dotted overrides: task.*, method.*, train.*"
+        default_factory=dict,
+        description="dotted overrides applied after the experiment's and its groups' `set` (the budget: "
+        "task.*, method.*, train.*); --set still wins",
     )
 
     @field_validator("iterations")

@@ -55,11 +55,13 @@ class PPOSpec(Strict):
         "by 1.5 below half of it, within [1e-5, 1e-2] (rsl-rl) (-)",
     )
     schedule: Literal["adaptive", "fixed"] = Field(
-        default="adaptive", description="adaptive: the KL rule of desired_kl; fixed: learning_rate throughout"
+        default="adaptive",
+        description="adaptive: the KL rule of desired_kl; fixed: learning_rate throughout. The paper "
+        "profiles' defaults: fixed at 3e-4 (diagnosis rungs E2, E2c: the adaptive rate sat at its 1e-5 floor)",
     )
     init_noise_std: PositiveFloat = Field(
         default=1.0,
-        description="initial action std (-). The paper profiles set 0.5 with train.action.bound tanh "
+        description="initial action std (-). The paper profiles' defaults: 0.5 with train.action.bound tanh "
         "(diagnosis rungs E1, E1b, E1c, reports/diagnosis/README.md); the default is the first "
         "reproduction's, so its runs keep their identity",
     )
@@ -74,7 +76,8 @@ class NetworkSpec(Strict):
     obs_normalization: bool = Field(
         default=True,
         description="running mean/std normalisation of the actor's and critic's inputs (rsl-rl's "
-        "EmpiricalNormalization); Isaac Lab's navigation task has it off",
+        "EmpiricalNormalization); Isaac Lab's navigation task has it off, and so do the paper profiles' "
+        "defaults (diagnosis rungs E2, E2c)",
     )
 
     hash_neutral: ClassVar[dict[str, Any]] = {"obs_normalization": True}
@@ -91,7 +94,7 @@ class ActionSpec(Strict):
         default="clip",
         description="clip: an unbounded Gaussian mean, each sample clipped to the command limits L in "
         "the env; tanh: the mean is L*tanh(mu/L) (inside the limits), samples still clipped. The paper "
-        "profiles set tanh with ppo.init_noise_std 0.5 (diagnosis rungs E1, E1b, E1c: no method lost, "
+        "profiles' defaults: tanh with ppo.init_noise_std 0.5 (diagnosis rungs E1, E1b, E1c: no method lost, "
         "CAIMAN and RND-object learned single_object on every seed); the default is the first reproduction's",
     )
     rate_penalty_on: Literal["command", "action"] = Field(

@@ -16,6 +16,9 @@ description: "Diagnosis E1 - HL action handling: CAIMAN single_object, 5 arms x 
 seeds: [0, 1, 2]
 iterations:
   single_object: 1500
+# PPO as this rung ran it (rsl-rl's adaptive schedule from 1e-3, normalised inputs), pinned when the
+# paper profile adopted E2's fixed 3e-4 without normalisation, so its runs keep their identity.
+set: {train.ppo.schedule: adaptive, train.ppo.learning_rate: 1.0e-3, train.policy.obs_normalization: true}
 groups:
   - tasks: [single_object]
     methods: [caiman]

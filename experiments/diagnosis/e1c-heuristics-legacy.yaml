@@ -17,6 +17,11 @@ iterations:
   single_object: 1500
 set:
   task.object.ground_friction: axis_aligned
+  # PPO as this rung ran it (rsl-rl's adaptive schedule from 1e-3, normalised inputs), pinned
+  # when the paper profile adopted E2's fixed 3e-4 without normalisation: its runs keep their identity.
+  train.ppo.schedule: adaptive
+  train.ppo.learning_rate: 1.0e-3
+  train.policy.obs_normalization: true
 groups:
   - tasks: [single_object]
     methods: [heuristics]

@@ -22,6 +22,8 @@ set:
   task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}
   train.ppo.schedule: fixed
   train.ppo.learning_rate: 3.0e-4
+  # normalised inputs as this rung ran them (pinned when the paper profile adopted E2's no-normalisation)
+  train.policy.obs_normalization: true
 groups:
   - tasks: [single_wall]
     methods: [caiman]

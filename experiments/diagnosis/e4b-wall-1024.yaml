@@ -16,6 +16,11 @@ set:
   train.action.bound: tanh
   train.ppo.init_noise_std: 0.5
   task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}
+  # PPO as this rung ran it (rsl-rl's adaptive schedule from 1e-3, normalised inputs), pinned
+  # when the paper profile adopted E2's fixed 3e-4 without normalisation: its runs keep their identity.
+  train.ppo.schedule: adaptive
+  train.ppo.learning_rate: 1.0e-3
+  train.policy.obs_normalization: true
 profiles:
   paper:
     set: {train.num_envs: 1024}

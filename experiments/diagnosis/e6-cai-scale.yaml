@@ -3,8 +3,10 @@
 # The review measured the simulator's CAI in contact at 0.38x the prior's for the box and 0.25x for
 # the cart (rho). The bonus w2 r_CAI = (w2b + max(0, r - alpha1) / alpha2) r grows ~ r^2 / alpha2, so
 # a model rho times smaller pays ~rho^2 less. Arms, CAIMAN with E1's action handling (L*tanh mean,
-# initial std 0.5) on single_object (the calibration task) and the cart, 3 seeds, the paper budget:
-#   control         the method as it is (on single_object: E2's tanh-std05 runs, the same specs; the
+# initial std 0.5) and the paper profile's PPO settings (adopted from E2/E2c: a fixed learning rate of
+# 3e-4, no observation normalisation) on single_object (the calibration task) and the cart, 3 seeds,
+# the paper budget:
+#   control         the method as it is (on single_object: E2's fixed-no-norm specs; the
 #                   cart with its adopted rolling friction 0.17, registry/tasks/cart.yaml, as every
 #                   cart arm here)
 #   alpha-rescaled  alpha1 x rho, alpha2 x rho^2: the bonus of a state whose CAI is rho times the

@@ -18,7 +18,9 @@ description: "Diagnosis E7 - CAI-learned's start: output init and model updates 
 seeds: [0, 1, 2]
 iterations:
   single_object: 1500
-set: {train.action.bound: tanh, train.ppo.init_noise_std: 0.5}
+# PPO as this rung ran it (rsl-rl's adaptive schedule from 1e-3, normalised inputs), pinned when the
+# paper profile adopted E2's fixed 3e-4 without normalisation, so its runs keep their identity.
+set: {train.action.bound: tanh, train.ppo.init_noise_std: 0.5, train.ppo.schedule: adaptive, train.ppo.learning_rate: 1.0e-3, train.policy.obs_normalization: true}
 groups:
   - tasks: [single_object]
     methods: [cai_learned]

@@ -18,7 +18,9 @@ description: "Diagnosis E8 - the cart's coasting: rolling friction 0.03 vs 0.1 f
 seeds: [0, 1, 2]
 iterations:
   cart: 1500
-set: {train.action.bound: tanh, train.ppo.init_noise_std: 0.5}
+# PPO as this rung ran it (rsl-rl's adaptive schedule from 1e-3, normalised inputs), pinned when the
+# paper profile adopted E2's fixed 3e-4 without normalisation, so its runs keep their identity.
+set: {train.action.bound: tanh, train.ppo.init_noise_std: 0.5, train.ppo.schedule: adaptive, train.ppo.learning_rate: 1.0e-3, train.policy.obs_normalization: true}
 groups:
   - tasks: [cart]
     methods: [caiman]

@@ -11,8 +11,9 @@
 # a GPU yet (no GPU where it was written): the CPU device runs the same code and is parity-tested
 # against the C backend (tests/test_warp_parity.py, tests/test_warp_training.py, tests/test_warp_go2.py).
 #
-# The HL action handling is the `paper` profile's (mean bounded by L*tanh, initial std 0.5; adopted
-# from diagnosis rungs E1, E1b and E1c, the reason in registry/profiles/paper.yaml).
+# The HL action handling and PPO settings are the `paper` profile's (mean bounded by L*tanh, initial
+# std 0.5, a fixed learning rate of 3e-4, no observation normalisation; adopted from diagnosis rungs
+# E1-E1c and E2/E2c, the reasons in registry/profiles/paper.yaml).
 description: >-
   The paper's iterations, evaluation and physics with 4096 envs on MuJoCo Warp on a CUDA GPU (needs
   the warp extra and a GPU; why: registry/profiles/paper-gpu.yaml).
@@ -21,5 +22,11 @@ set:
   train.eval_num_envs: 800
   train.backend: warp
   train.device: cuda
+# The design choices this profile adopts (the comments above): beneath an experiment's own `set`,
+# so a diagnosis arm that sets one of these fields keeps its value.
+defaults:
   train.action.bound: tanh
   train.ppo.init_noise_std: 0.5
+  train.ppo.schedule: fixed
+  train.ppo.learning_rate: 3.0e-4
+  train.policy.obs_normalization: false

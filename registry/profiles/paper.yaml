@@ -30,10 +30,28 @@
 # the legacy box friction), 0.020 -> 0.346; the rule written before the runs (no method loses) is
 # met. The spec defaults stay the first reproduction's (clip, 1.0), so its runs keep their
 # identity; its exports record those two values in their export.json.
+#
+# PPO's learning rate and the observation normalisation (adopted 2026-12-23 from rungs E2 and E2c;
+# the paper does not state them): a fixed learning rate of 3e-4 instead of rsl-rl's adaptive-KL
+# schedule from 1e-3, and no running normalisation of the policy's and critic's inputs. Under the
+# adaptive schedule the learning rate sat at or near its 1e-5 floor (median 1.0-3.4e-5 in most runs
+# of every rung). With both changes every CAIMAN seed ended single_object at >= 0.797 (0.797 / 0.934
+# / 0.838, mean 0.856, against 0.958 / 0.951 / 0.555, mean 0.821), RND-object at 0.951 / 0.966 /
+# 0.968 against 0.844 / 0.680 / 0.699, heuristics (legacy box friction, where it learns) at 0.924 /
+# 0.973 / 0.884 against 0.800 / 0.000 / 0.237: E1's no-method-loses rule is met (no mean falls, no
+# seed that learns falls below 0.4). E2's own criterion, the first 0.5 reached earlier on every
+# seed, is missed by CAIMAN's seed 0 (iteration 800 against 700). The spec defaults stay the first
+# reproduction's (adaptive, 1e-3, normalised inputs).
 description: >-
   The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics with 128 envs,
   chosen for a 2-core machine: the three paper experiments in about 8-12 h (why: registry/profiles/paper.yaml).
 set:
   train.num_envs: 128
+# The design choices this profile adopts (the comments above): beneath an experiment's own `set`,
+# so a diagnosis arm that sets one of these fields keeps its value.
+defaults:
   train.action.bound: tanh
   train.ppo.init_noise_std: 0.5
+  train.ppo.schedule: fixed
+  train.ppo.learning_rate: 3.0e-4
+  train.policy.obs_normalization: false
