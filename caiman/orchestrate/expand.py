@@ -83,6 +83,12 @@ class ResolvedProfile:
         return [*self.defaults, *inner, *self.budget]
 
 
+def registry_profile(catalog: Catalog, name: str) -> ResolvedProfile:
+    """The registry's profile `name` alone (an existing one)."""
+    base, where = catalog.profile(name), catalog.source("profiles", name)
+    return ResolvedProfile([Layer(f"{where}: defaults", base.defaults)], [Layer(where, base.set)], base)
+
+
 def resolve_profile(catalog: Catalog, exp: ExperimentSpec, name: str, source: str) -> ResolvedProfile:
     """The registry's profile merged with the experiment's own entry of the same name."""
     known = set(catalog.names("profiles")) | set(exp.profiles)
@@ -92,10 +98,8 @@ def resolve_profile(catalog: Catalog, exp: ExperimentSpec, name: str, source: st
     budget: list[Layer] = []
     merged = ProfileSpec()
     if name in catalog.names("profiles"):
-        base = catalog.profile(name)
-        defaults.append(Layer(f"{catalog.source('profiles', name)}: defaults", base.defaults))
-        budget.append(Layer(catalog.source("profiles", name), base.set))
-        merged = base
+        registry = registry_profile(catalog, name)
+        defaults, budget, merged = list(registry.defaults), list(registry.budget), registry.spec
     own = exp.profiles.get(name)
     if own is not None:
         defaults.append(Layer(f"{source}: profiles.{name}.defaults", own.defaults))
@@ -288,9 +292,9 @@ def resolve_single(
         raise SpecError(
             "--profile", f"unknown profile {profile!r}; known: {', '.join(catalog.names('profiles'))}"
         )
-    prof = catalog.profile(profile)
-    where = catalog.source("profiles", profile)
-    layers = [Layer(f"{where}: defaults", prof.defaults), Layer(where, prof.set)]
+    resolved = registry_profile(catalog, profile)
+    prof = resolved.spec
+    layers = resolved.around()
     if cli_sets:
         layers.append(Layer("--set", cli_sets))
     iterations = task_iterations(prof, task)

@@ -2,12 +2,16 @@
 (MLFLOW_TRACKING_URI, as every caiman command):
 
     python experiments/diagnosis/rung_table.py e1-action [ARM ...]
+    python experiments/diagnosis/rung_table.py --cai e7-cai-learned [ARM ...]
 
 Columns: final eval success (finished runs), the deterministic policy's command saturation at the
 last evaluation, the mean train saturation over the last 100 iterations, the median learning rate
 over the run, the first evaluated iteration at or above 0.5 success, the fraction of training steps
 with the object at the target (mean over the run) and the last evaluation's final object-target
-distance. ARM names order the rows.
+distance. With --cai, the CAI signals instead (E7, H6), means over the run's first and last 100
+iterations: the rollout's mean r_CAI (cai/mean), the training contact rate (train/contact_rate),
+and in the first 100 iterations the CAI reward term against the action-rate term (reward/cai,
+reward/action_rate: per-step means, weighted, before dt). ARM names order the rows.
 """
 
 from __future__ import annotations
@@ -19,62 +23,88 @@ from caiman.track.query import metric_history
 from caiman.track.store import client, retry_locked
 
 
-def rows(experiment: str) -> list[tuple]:
+def runs(experiment: str) -> list:
+    """The experiment's MLflow runs, or exit naming it."""
     c = client()
     exp = retry_locked(c.get_experiment_by_name)(experiment)
     if exp is None:
         raise SystemExit(f"no experiment {experiment!r} in the store")
-    out = []
-    for run in retry_locked(c.search_runs)([exp.experiment_id]):
-        rid, tags = run.info.run_id, run.data.tags
-        succ = metric_history(rid, "eval/success_rate")
-        sat = metric_history(rid, "eval/command_saturation")
-        tsat = metric_history(rid, "train/command_saturation")["value"].tail(100)
-        lr = metric_history(rid, "policy/learning_rate")["value"]
-        reached = succ[succ["value"] >= 0.5]["step"]
-        at_target = metric_history(rid, "train/success_step")["value"]
-        dist = metric_history(rid, "eval/final_distance")["value"]
-        out.append(
-            (
-                tags["caiman.variant"],
-                int(tags["caiman.seed"]),
-                run.info.status,
-                int(succ["step"].iloc[-1]) if len(succ) else 0,
-                float(succ["value"].iloc[-1]) if len(succ) else None,
-                float(sat["value"].iloc[-1]) if len(sat) else None,
-                float(tsat.mean()) if len(tsat) else None,
-                float(statistics.median(lr)) if len(lr) else None,
-                int(reached.iloc[0]) if len(reached) else None,
-                float(at_target.mean()) if len(at_target) else None,
-                float(dist.iloc[-1]) if len(dist) else None,
-            )
-        )
-    return out
+    return retry_locked(c.search_runs)([exp.experiment_id])
+
+
+def outcome_row(run) -> tuple:
+    rid = run.info.run_id
+    succ = metric_history(rid, "eval/success_rate")
+    sat = metric_history(rid, "eval/command_saturation")
+    tsat = metric_history(rid, "train/command_saturation")["value"].tail(100)
+    lr = metric_history(rid, "policy/learning_rate")["value"]
+    reached = succ[succ["value"] >= 0.5]["step"]
+    at_target = metric_history(rid, "train/success_step")["value"]
+    dist = metric_history(rid, "eval/final_distance")["value"]
+    done = run.info.status == "FINISHED"
+    return (
+        "finished"
+        if done
+        else f"{run.info.status.lower()} at {int(succ['step'].iloc[-1]) if len(succ) else 0}",
+        fmt(float(succ["value"].iloc[-1]) if done and len(succ) else None, ".3f"),
+        fmt(float(sat["value"].iloc[-1]) if len(sat) else None, ".2f"),
+        fmt(float(tsat.mean()) if len(tsat) else None, ".2f"),
+        fmt(float(statistics.median(lr)) if len(lr) else None, ".1e"),
+        str(int(reached.iloc[0])) if len(reached) else "-",
+        fmt(float(at_target.mean()) if len(at_target) else None, ".1e"),
+        fmt(float(dist.iloc[-1]) if len(dist) else None, ".2f"),
+    )
+
+
+OUTCOME_COLUMNS = (
+    "status | final eval success | eval saturation | train saturation (last 100 it) | median LR "
+    "| first eval >= 0.5 | train steps at target | final eval distance (m)"
+)
+
+
+def _mean(run_id: str, key: str, first: bool) -> float | None:
+    values = metric_history(run_id, key)["value"]
+    part = values.head(100) if first else values.tail(100)
+    return float(part.mean()) if len(part) else None
+
+
+def cai_row(run) -> tuple:
+    rid = run.info.run_id
+    return (
+        run.info.status.lower(),
+        fmt(_mean(rid, "cai/mean", True), ".1e"),
+        fmt(_mean(rid, "cai/mean", False), ".1e"),
+        fmt(_mean(rid, "train/contact_rate", True), ".3f"),
+        fmt(_mean(rid, "train/contact_rate", False), ".3f"),
+        fmt(_mean(rid, "reward/cai", True), ".1e"),
+        fmt(_mean(rid, "reward/action_rate", True), ".1e"),
+    )
+
+
+CAI_COLUMNS = (
+    "status | r_CAI (it 0-99) | r_CAI (last 100) | contact rate (it 0-99) | contact rate (last 100) "
+    "| CAI reward (it 0-99) | action-rate reward (it 0-99)"
+)
 
 
 def fmt(x: float | None, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
 
-def main(experiment: str, order: list[str]) -> None:
-    table = rows(experiment)
-    arms = order + sorted({r[0] for r in table} - set(order))
-    print(
-        "| arm | seed | status | final eval success | eval saturation | train saturation (last 100 it) "
-        "| median LR | first eval >= 0.5 | train steps at target | final eval distance (m) |"
-    )
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for arm, seed, status, it, succ, sat, tsat, lr, first, at_target, dist in sorted(
-        table, key=lambda r: (arms.index(r[0]), r[1])
-    ):
-        done = status == "FINISHED"
-        state = "finished" if done else f"{status.lower()} at {it}"
-        print(
-            f"| {arm} | {seed} | {state} | {fmt(succ, '.3f') if done else '-'} | {fmt(sat, '.2f')} | "
-            f"{fmt(tsat, '.2f')} | {fmt(lr, '.1e')} | {first if first is not None else '-'} | "
-            f"{fmt(at_target, '.1e')} | {fmt(dist, '.2f')} |"
-        )
+def main(experiment: str, order: list[str], cai: bool = False) -> None:
+    row, columns = (cai_row, CAI_COLUMNS) if cai else (outcome_row, OUTCOME_COLUMNS)
+    table = [
+        (r.data.tags["caiman.variant"], int(r.data.tags["caiman.seed"]), row(r)) for r in runs(experiment)
+    ]
+    arms = order + sorted({arm for arm, _, _ in table} - set(order))
+    print(f"| arm | seed | {columns} |")
+    print("|---" * (2 + columns.count("|") + 1) + "|")
+    for arm, seed, cells in sorted(table, key=lambda r: (arms.index(r[0]), r[1])):
+        print(f"| {arm} | {seed} | {' | '.join(cells)} |")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2:])
+    args = sys.argv[1:]
+    cai = "--cai" in args
+    args = [a for a in args if a != "--cai"]
+    main(args[0], args[1:], cai)
