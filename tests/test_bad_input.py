@@ -132,6 +132,12 @@ CASES = [
         ["--executor", "allowed: local, ray"],
     ),
     (
+        "threads with the ray executor",
+        ["sweep", "smoke", "--executor", "ray", "--threads", "1"],
+        {},
+        ["--threads", "only for the local executor"],
+    ),
+    (
         "invalid distribution",
         ["tune", "smoke", "--space", "@space", "--trials", "2"],
         {},

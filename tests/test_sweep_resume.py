@@ -54,13 +54,16 @@ def test_killed_worker_resumes_into_the_same_run(tmp_path: Path, monkeypatch) ->
     assert killed.status == "FAILED" and 3 <= killed.iteration < ITERATIONS  # it died mid-run
     from caiman.track.store import client
 
-    assert "code -9" in client().get_run(killed.run_id).data.tags["caiman.error"]
+    tags = client().get_run(killed.run_id).data.tags
+    assert "code -9" in tags["caiman.error"]
+    assert tags["caiman.threads"] == str(os.cpu_count())  # one worker: every core
 
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    done = subprocess.run([*cmd, "--threads", "1"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "1 runs: 1 finished" in done.stdout
     (run,) = _runs().itertuples()  # one MLflow run for the hash: the same one
     assert run.run_id == killed.run_id and run.status == "FINISHED" and run.iteration == ITERATIONS
+    assert client().get_run(run.run_id).data.tags["caiman.threads"] == "1"  # --threads reached the resume
     assert steps(run.run_id, "progress/iteration") == list(range(ITERATIONS + 1))
     for key in ("reward/total", "cai/mean", "loss/value", "dynamics/loss"):
         assert steps(run.run_id, key) == list(range(1, ITERATIONS + 1)), key

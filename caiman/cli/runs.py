@@ -74,6 +74,14 @@ def sweep(
     experiment: Annotated[str, typer.Argument(help="experiment name or path to an experiment YAML")],
     profile: ProfileOpt = None,
     workers: Annotated[int, typer.Option("--workers", "-w", min=1, help="runs in parallel")] = 1,
+    threads: Annotated[
+        int | None,
+        typer.Option(
+            "--threads",
+            min=1,
+            help="threads per run, local executor (default: the cores split over --workers)",
+        ),
+    ] = None,
     executor: Annotated[str, typer.Option("--executor", help="local | ray")] = "local",
     address: Annotated[
         str | None, typer.Option("--address", help="Ray cluster address (ray executor)")
@@ -94,6 +102,8 @@ def sweep(
 
     if executor not in ("local", "ray"):
         raise SpecError("--executor", f"unknown executor {executor!r}; allowed: local, ray")
+    if threads is not None and executor == "ray":
+        raise SpecError("--threads", "only for the local executor; Ray splits its CPUs over --workers")
     specs = selected_specs(experiment, profile, set_, task, method, seed)
     check_backends(specs)
     check_reachable()
@@ -116,7 +126,9 @@ def sweep(
             from caiman.orchestrate.live import LiveTable
 
             with LiveTable(console, specs) as live:
-                result = run_local(specs, workers=workers, retries=retries, gifs=gifs, on_update=live.update)
+                result = run_local(
+                    specs, workers=workers, retries=retries, gifs=gifs, on_update=live.update, threads=threads
+                )
                 live.update(result.states, force=True)
     finally:
         signal.signal(signal.SIGTERM, previous)

@@ -140,6 +140,8 @@ def execute(
             lowlevel_policy=lowlevel,
             on_eval=on_eval,
         )
+        # the threads of this attempt (a resumed run may have other ones), for reading its timings
+        tracker.set_tags({"caiman.threads": str(trainer.nthread)})
         result = trainer.train()
         finish_run(tracker, trainer)
     except KeyboardInterrupt:

@@ -56,8 +56,9 @@ class SweepResult:
         return out
 
 
-def threads_per_worker(workers: int) -> int:
-    return max(1, (os.cpu_count() or 1) // max(1, workers))
+def threads_per_worker(workers: int, threads: int | None = None) -> int:
+    """Physics/torch threads per run: `threads` if given, else this machine's cores split over `workers`."""
+    return threads or max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
 def initial_states(specs: list[RunSpec]) -> list[RunState]:
@@ -150,12 +151,14 @@ def run_local(
     retries: int = 0,
     gifs: bool = True,
     on_update: Callable[[list[RunState]], None] | None = None,
+    threads: int | None = None,
 ) -> SweepResult:
-    """Run `specs` in up to `workers` processes; a failed or killed run is retried up to `retries` times."""
+    """Run `specs` in up to `workers` processes of `threads` threads each (default: the cores split
+    over them); a failed or killed run is retried up to `retries` times."""
     states = initial_states(specs)
     by_hash = {s.spec.hash: s for s in states}
     ctx = mp.get_context("spawn")
-    nthread = threads_per_worker(workers)
+    nthread = threads_per_worker(workers, threads)
     procs: dict[str, mp.Process] = {}
     conns: dict[str, Connection] = {}
     todo = [s for s in states if s.status == "PENDING"]
