@@ -9,8 +9,9 @@
 # The 128-env control is E2b's fixed-no-norm arm (the same spec at 128 envs: 0.000 on every seed).
 # It counts (single_wall learnable at 1024 envs) if the mean final success exceeds 0.1 with every
 # seed above 0.000, E2b's rule.
-# Run: caiman sweep experiments/diagnosis/e4c-wall-1024-adopted.yaml --workers 1 (resumable; ~50-70
-# min per run on the 2-core machine; one worker, so each run's wall time is also a 1024-env paper run's).
+# Run: caiman sweep experiments/diagnosis/e4c-wall-1024-adopted.yaml --workers 2 (resumable; ~80 min
+# per run on the 2-core machine, two side by side on one thread each, which finishes two seeds sooner
+# than one after another on two threads).
 description: "Diagnosis E4c - single_wall CAIMAN at 1024 envs under the adopted design (E1's action handling, E2's PPO) with the arena, 3 seeds."
 seeds: [0, 1, 2]
 iterations:
