@@ -11,10 +11,11 @@
 # so edits to the working checkout do not reach running trainings. STORE_DIR gets mlflow.db, the
 # runs' work folders (runs/), one log per rung (RUNG.log) and queue.pgid. WORKERS (default 2) runs in
 # parallel per rung; THREADS (default: the cores split over WORKERS) threads per run, so two queues
-# can share the machine (e.g. WORKERS=1 THREADS=1 each on two cores).
+# can share the machine (e.g. WORKERS=1 THREADS=1 each on two cores); SWEEP_ARGS more sweep options
+# (e.g. SWEEP_ARGS="--task single_object" to run part of a rung first).
 set -u
 if [ "$#" -lt 3 ]; then
-  sed -n 2,14p "$0"
+  sed -n 2,15p "$0"
   exit 2
 fi
 [ -x "$1/.venv/bin/caiman" ] || { echo "error: CODE_DIR $1: no .venv/bin/caiman (make install there)" >&2; exit 2; }
@@ -28,7 +29,7 @@ run_all() {
     log="$store/$(basename "$exp" .yaml).log"
     echo "=== $(date -Is) start $exp (code $(git -C "$code" rev-parse --short HEAD))" >> "$log"
     (cd "$code" && MLFLOW_TRACKING_URI="sqlite:///$store/mlflow.db" CAIMAN_WORKDIR="$store/runs" \
-      OMP_WAIT_POLICY=PASSIVE .venv/bin/caiman sweep "$exp" --workers "${WORKERS:-2}" ${THREADS:+--threads "$THREADS"} --no-gifs) >> "$log" 2>&1
+      OMP_WAIT_POLICY=PASSIVE .venv/bin/caiman sweep "$exp" --workers "${WORKERS:-2}" ${THREADS:+--threads "$THREADS"} ${SWEEP_ARGS:-} --no-gifs) >> "$log" 2>&1
     echo "=== $(date -Is) end $exp rc=$?" >> "$log"
   done
 }
