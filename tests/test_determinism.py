@@ -1,5 +1,6 @@
-"""A seed fixes a run: the same RunSpec trained twice (separate processes, separate stores) logs
-identical metric histories; another seed logs different ones. Wall-clock metrics (perf/*) excepted."""
+"""A seed fixes a run: the same RunSpec trained twice (separate processes, separate stores, one and
+two threads) logs identical metric histories; another seed logs different ones. Wall-clock metrics
+(perf/*) excepted."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from pathlib import Path
 from .tracking import TIMING_PREFIX, caiman_cmd, migrated_db
 
 
-def _train(folder: Path, seed: int) -> subprocess.Popen:
+def _train(folder: Path, seed: int, threads: int = 1) -> subprocess.Popen:
     folder.mkdir()
     (folder / "mlflow.db").write_bytes(migrated_db().read_bytes())
     env = {
@@ -22,7 +23,7 @@ def _train(folder: Path, seed: int) -> subprocess.Popen:
     }
     cmd = caiman_cmd(
         "run", "--task", "single_object", "--method", "caiman", "--profile", "smoke",
-        "--seed", str(seed), "--threads", "1",
+        "--seed", str(seed), "--threads", str(threads),
     )  # fmt: skip
     return subprocess.Popen(
         cmd, cwd=folder, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
@@ -43,7 +44,10 @@ def _histories(folder: Path) -> dict[str, list[tuple[int, float]]]:
 
 
 def test_same_spec_same_histories_other_seed_differs(tmp_path: Path) -> None:
-    procs = {name: _train(tmp_path / name, seed) for name, seed in (("a", 0), ("b", 0), ("c", 1))}
+    # b on two threads: a sweep's thread count (--workers, --threads) and a resume on another one
+    # must not change a run
+    runs = (("a", 0, 1), ("b", 0, 2), ("c", 1, 1))
+    procs = {name: _train(tmp_path / name, seed, threads) for name, seed, threads in runs}
     for name, proc in procs.items():
         out, _ = proc.communicate(timeout=600)
         assert proc.returncode == 0, f"{name}: {out}"
