@@ -6,7 +6,7 @@
 # initial std 0.5) and the paper profile's PPO settings (adopted from E2/E2c: a fixed learning rate of
 # 3e-4, no observation normalisation) on single_object (the calibration task) and the cart, 3 seeds,
 # the paper budget:
-#   control         the method as it is (on single_object: E2's fixed-no-norm specs; the
+#   control         the method as it is (on single_object: E2's fixed-no-norm arm, not rerun; the
 #                   cart with its adopted rolling friction 0.17, registry/tasks/cart.yaml, as every
 #                   cart arm here)
 #   alpha-rescaled  alpha1 x rho, alpha2 x rho^2: the bonus of a state whose CAI is rho times the
@@ -20,15 +20,19 @@
 # It counts (H5 confirmed) if an arm raises single_object's mean final success above the control's
 # with no seed below 0.4, or reaches 0.5 earlier on every seed; the cart is reported, never used to
 # choose (it is one of the paper's comparisons).
+# single_object's control is E2's fixed-no-norm arm (reports/diagnosis/e2-lr/, 0.856 mean): its
+# specs equal this rung's control field for field, only the variant label differs, and a label does
+# not change a run (E5's CAIMAN seed 0 reproduced E2b's fixed-no-norm seed 0 bit for bit), so it is
+# not rerun (decided before any E6 result, to spend the CPU time on the arms).
 # Run: caiman sweep experiments/diagnosis/e6-cai-scale.yaml --workers 2 (resumable).
-description: "Diagnosis E6 - CAI scale for CAIMAN's residual model: alphas rescaled by the measured ratio, or sigma 0.3; single_object and cart, 3 seeds."
+description: "Diagnosis E6 - CAI scale for CAIMAN's residual model: alphas rescaled by the measured ratio, or sigma 0.3; single_object (control: E2's fixed-no-norm) and cart, 3 seeds."
 seeds: [0, 1, 2]
 iterations:
   single_object: 1500
   cart: 1500
 set: {train.action.bound: tanh, train.ppo.init_noise_std: 0.5}
 groups:
-  - tasks: [single_object, cart]
+  - tasks: [cart]
     methods: [caiman]
     variant: tanh-std05
   - tasks: [single_object]
