@@ -3,6 +3,7 @@
 
     python experiments/diagnosis/rung_table.py e1-action [ARM ...]
     python experiments/diagnosis/rung_table.py --cai e7-cai-learned [ARM ...]
+    python experiments/diagnosis/rung_table.py --task single_object e6-cai-scale [ARM ...]
 
 Columns: final eval success (finished runs), the deterministic policy's command saturation at the
 last evaluation, the mean train saturation over the last 100 iterations, the median learning rate
@@ -11,7 +12,8 @@ with the object at the target (mean over the run) and the last evaluation's fina
 distance. With --cai, the CAI signals instead (E7, H6), means over the run's first and last 100
 iterations: the rollout's mean r_CAI (cai/mean), the training contact rate (train/contact_rate),
 and in the first 100 iterations the CAI reward term against the action-rate term (reward/cai,
-reward/action_rate: per-step means, weighted, before dt). ARM names order the rows.
+reward/action_rate: per-step means, weighted, before dt). ARM names order the rows. --task TASK
+keeps one task's runs (a rung whose arms span tasks, such as E6, has one table per task).
 """
 
 from __future__ import annotations
@@ -91,10 +93,12 @@ def fmt(x: float | None, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
 
-def main(experiment: str, order: list[str], cai: bool = False) -> None:
+def main(experiment: str, order: list[str], cai: bool = False, task: str | None = None) -> None:
     row, columns = (cai_row, CAI_COLUMNS) if cai else (outcome_row, OUTCOME_COLUMNS)
     table = [
-        (r.data.tags["caiman.variant"], int(r.data.tags["caiman.seed"]), row(r)) for r in runs(experiment)
+        (r.data.tags["caiman.variant"], int(r.data.tags["caiman.seed"]), row(r))
+        for r in runs(experiment)
+        if task is None or r.data.tags.get("caiman.task") == task
     ]
     arms = order + sorted({arm for arm, _, _ in table} - set(order))
     print(f"| arm | seed | {columns} |")
@@ -107,4 +111,11 @@ if __name__ == "__main__":
     args = sys.argv[1:]
     cai = "--cai" in args
     args = [a for a in args if a != "--cai"]
-    main(args[0], args[1:], cai)
+    task = None
+    if "--task" in args:
+        i = args.index("--task")
+        if i + 1 >= len(args):
+            raise SystemExit("--task: expected a task name")
+        task = args[i + 1]
+        del args[i : i + 2]
+    main(args[0], args[1:], cai, task)
