@@ -14,6 +14,7 @@
 # registry/profiles/paper.yaml; reverting or changing the design would need a rung of its own.
 # CAI-kinematic runs first (`--method cai_kinematic-first-design --method cai_kinematic-adopted`:
 # --method selects by the variant label), then RND-full and CAI-learned.
+# (The first design is written once, as the YAML anchor &first-design.)
 # Run: caiman sweep experiments/diagnosis/e9-adopted-other-methods.yaml --workers 2 (resumable).
 description: "Diagnosis E9 - the adopted design against the first one for CAI-kinematic, RND-full and CAI-learned on single_object, 3 seeds."
 seeds: [0, 1, 2]
@@ -23,21 +24,21 @@ groups:
   - tasks: [single_object]
     methods: [cai_kinematic]
     variant: cai_kinematic-first-design
-    set: {train.action.bound: clip, train.ppo.init_noise_std: 1.0, train.ppo.schedule: adaptive, train.ppo.learning_rate: 1.0e-3, train.policy.obs_normalization: true}
+    set: &first-design {train.action.bound: clip, train.ppo.init_noise_std: 1.0, train.ppo.schedule: adaptive, train.ppo.learning_rate: 1.0e-3, train.policy.obs_normalization: true}
   - tasks: [single_object]
     methods: [cai_kinematic]
     variant: cai_kinematic-adopted
   - tasks: [single_object]
     methods: [rnd_full]
     variant: rnd_full-first-design
-    set: {train.action.bound: clip, train.ppo.init_noise_std: 1.0, train.ppo.schedule: adaptive, train.ppo.learning_rate: 1.0e-3, train.policy.obs_normalization: true}
+    set: *first-design
   - tasks: [single_object]
     methods: [rnd_full]
     variant: rnd_full-adopted
   - tasks: [single_object]
     methods: [cai_learned]
     variant: cai_learned-first-design
-    set: {train.action.bound: clip, train.ppo.init_noise_std: 1.0, train.ppo.schedule: adaptive, train.ppo.learning_rate: 1.0e-3, train.policy.obs_normalization: true}
+    set: *first-design
   - tasks: [single_object]
     methods: [cai_learned]
     variant: cai_learned-adopted

@@ -18,8 +18,8 @@ keeps one task's runs (a rung whose arms span tasks, such as E6, has one table p
 
 from __future__ import annotations
 
+import argparse
 import statistics
-import sys
 
 from caiman.track.query import metric_history
 from caiman.track.store import client, retry_locked
@@ -108,14 +108,10 @@ def main(experiment: str, order: list[str], cai: bool = False, task: str | None 
 
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    cai = "--cai" in args
-    args = [a for a in args if a != "--cai"]
-    task = None
-    if "--task" in args:
-        i = args.index("--task")
-        if i + 1 >= len(args):
-            raise SystemExit("--task: expected a task name")
-        task = args[i + 1]
-        del args[i : i + 2]
-    main(args[0], args[1:], cai, task)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("experiment")
+    parser.add_argument("arms", nargs="*", help="arm names, in row order")
+    parser.add_argument("--cai", action="store_true", help="the CAI signals instead of the outcomes")
+    parser.add_argument("--task", help="only this task's runs")
+    args = parser.parse_args()
+    main(args.experiment, args.arms, args.cai, args.task)
