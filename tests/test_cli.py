@@ -24,7 +24,7 @@ def test_list_shows_the_catalog(cli) -> None:
     res = cli("list")
     assert res.code == 0
     kinds = [line.split()[0] for line in res.out.splitlines()]
-    assert kinds.count("task") == 5 and kinds.count("method") == 6 and kinds.count("experiment") == 5
+    assert kinds.count("task") == 5 and kinds.count("method") == 6 and kinds.count("experiment") == 6
 
 
 def test_show_paper_fig4(cli) -> None:

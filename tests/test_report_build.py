@@ -14,6 +14,7 @@ from scipy import stats as sps
 
 from caiman.report import build_report, read_histories
 from caiman.report.figures import NO_RUNS_TEXT
+from caiman.report.manifest import read_manifest
 
 from .conftest import REPO
 from .test_report_helpers import PHASE_SECONDS, specs, use_registry, use_store, write_run
@@ -263,15 +264,16 @@ def test_duplicate_runs_of_a_hash_prefer_the_finished_one(tmp_path, monkeypatch)
 
 @pytest.mark.parametrize("experiment", ["paper-fig4", "paper-cart", "paper-transfer"])
 def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path, monkeypatch) -> None:
-    """The committed first-reproduction exports were made with the axis-aligned box friction, the
-    cart's rolling friction 0.03, the unbounded action mean with std 1.0 and PPO's adaptive learning rate
-    from 1e-3 with normalised inputs: with those overrides every
+    """The committed first-reproduction exports were made with 128 envs, the axis-aligned box friction,
+    the cart's rolling friction 0.03, the unbounded action mean with std 1.0 and PPO's adaptive learning
+    rate from 1e-3 with normalised inputs: with those overrides (their export.json's) every
     run matches its spec and the tables come out byte-identical; under the current paper profile and
     physics none does (a new sweep retrains every run)."""
     monkeypatch.delenv("CAIMAN_CATALOG", raising=False)
     committed = REPO / "reports" / experiment
     # and the cart's rolling friction before the coasting rule (a box's default, so no-op on boxes)
     legacy = {
+        "train.num_envs": 128,
         "task.object.ground_friction": "axis_aligned",
         "task.object.rolling_friction": 0.03,
         "train.action.bound": "clip",
@@ -280,6 +282,8 @@ def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path,
         "train.ppo.learning_rate": 1e-3,
         "train.policy.obs_normalization": True,
     }
+    # what `caiman report --from-export` is told to apply is what the export says its runs were made with
+    assert read_manifest(committed / "histories.csv").overrides.items() <= legacy.items()
     res = build_report(
         experiment, None, tmp_path / "old", committed / "histories.csv", render_tasks=False, overrides=legacy
     )

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from caiman.catalog import KINDS, Catalog
 from caiman.errors import SpecError
@@ -37,7 +38,7 @@ def test_catalog_counts(catalog: Catalog) -> None:
         ["caiman", "cai_kinematic", "cai_learned", "rnd_full", "rnd_object", "heuristics"]
     )
     assert catalog.names("experiments") == sorted(
-        ["calibrate-cai", "paper-fig4", "paper-cart", "paper-transfer", "smoke"]
+        ["calibrate-cai", "paper-fig4", "paper-cart", "paper-go2", "paper-transfer", "smoke"]
     )
 
 
@@ -117,10 +118,26 @@ def test_every_diagnosis_rung_expands_to_three_seeds_per_arm(catalog: Catalog, r
         assert len({(r.train.num_envs, r.train.eval_interval, r.train.eval_episodes) for r in same}) == 1
 
 
+@pytest.mark.parametrize(
+    "rung", sorted(p.name for p in (Path(__file__).parents[1] / "experiments" / "diagnosis").glob("*.yaml"))
+)
+def test_a_diagnosis_rung_keeps_its_runs_when_the_paper_budget_changes(
+    catalog: Catalog, rung: str, tmp_path: Path
+) -> None:
+    """A rung states its own env count, so a new `paper` budget (issue 24 took it from 128 to 1024)
+    leaves its runs' hashes, and so its committed export, as they were."""
+    other = yaml.safe_load(catalog.path("profiles", "paper").read_text())
+    other["set"]["train.num_envs"] = 7
+    (tmp_path / "profiles").mkdir()
+    (tmp_path / "profiles" / "paper.yaml").write_text(yaml.safe_dump(other))
+    path = str(Path(__file__).parents[1] / "experiments" / "diagnosis" / rung)
+    assert [r.hash for r in expand(Catalog([tmp_path]), path)] == [r.hash for r in expand(catalog, path)]
+
+
 def test_profiles_change_budgets_not_identity(catalog: Catalog) -> None:
     paper = expand(catalog, "smoke", profile="paper")
     smoke = expand(catalog, "smoke")
-    assert paper[0].train.num_envs == 128 and smoke[0].train.num_envs == 16
+    assert paper[0].train.num_envs == 1024 and smoke[0].train.num_envs == 16
     assert {r.hash for r in paper}.isdisjoint({r.hash for r in smoke})
 
 

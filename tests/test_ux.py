@@ -17,10 +17,11 @@ COMMITTED = ("paper-fig4", "paper-cart", "paper-transfer")
 CSVS = ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv", "export.json")
 _FRICTION = "--set task.object.ground_friction=axis_aligned"
 _ACTION = (
-    "--set train.action.bound=clip --set train.policy.obs_normalization=True "
+    "--set train.action.bound=clip --set train.num_envs=128 --set train.policy.obs_normalization=True "
     "--set train.ppo.init_noise_std=1.0 --set train.ppo.learning_rate=0.001 --set train.ppo.schedule=adaptive"
 )
-# the overrides each committed export records (export.json): the physics, action handling and PPO of its time
+# the overrides each committed export records (export.json): the physics, action handling, env count and PPO
+# of its time
 LEGACY = {
     "paper-fig4": f"{_FRICTION} {_ACTION}",
     "paper-cart": f"{_FRICTION} --set task.object.rolling_friction=0.03 {_ACTION}",

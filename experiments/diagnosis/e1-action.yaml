@@ -40,3 +40,7 @@ groups:
     methods: [caiman]
     variant: tanh-std05-raw
     set: {train.action.bound: tanh, train.ppo.init_noise_std: 0.5, train.action.rate_penalty_on: action}
+# 128 envs, the budget of every rung but E4b/E4c, pinned since the `paper` profile took 1024 (issue 24)
+profiles:
+  paper:
+    set: {train.num_envs: 128}

@@ -32,3 +32,7 @@ groups:
     methods: [rnd_object]
     variant: rnd_object-tanh-std05
     set: {train.action.bound: tanh, train.ppo.init_noise_std: 0.5}
+# 128 envs, the budget of every rung but E4b/E4c, pinned since the `paper` profile took 1024 (issue 24)
+profiles:
+  paper:
+    set: {train.num_envs: 128}

@@ -33,3 +33,7 @@ groups:
     methods: [caiman]
     variant: fixed-no-norm
     set: {train.ppo.schedule: fixed, train.ppo.learning_rate: 3.0e-4, train.policy.obs_normalization: false}
+# 128 envs, the budget of every rung but E4b/E4c, pinned since the `paper` profile took 1024 (issue 24)
+profiles:
+  paper:
+    set: {train.num_envs: 128}

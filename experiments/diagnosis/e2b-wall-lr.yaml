@@ -32,3 +32,7 @@ groups:
     methods: [caiman]
     variant: fixed-no-norm
     set: {train.policy.obs_normalization: false}
+# 128 envs, the budget of every rung but E4b/E4c, pinned since the `paper` profile took 1024 (issue 24)
+profiles:
+  paper:
+    set: {train.num_envs: 128}

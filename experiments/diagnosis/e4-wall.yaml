@@ -24,3 +24,7 @@ groups:
     methods: [caiman]
     variant: adopted-arena
     set: {task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}}
+# 128 envs, the budget of every rung but E4b/E4c, pinned since the `paper` profile took 1024 (issue 24)
+profiles:
+  paper:
+    set: {train.num_envs: 128}

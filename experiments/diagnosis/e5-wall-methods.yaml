@@ -32,3 +32,7 @@ set:
 groups:
   - tasks: [single_wall]
     methods: [caiman, cai_kinematic, rnd_object]
+# 128 envs, the budget of every rung but E4b/E4c, pinned since the `paper` profile took 1024 (issue 24)
+profiles:
+  paper:
+    set: {train.num_envs: 128}

@@ -47,3 +47,7 @@ groups:
     methods: [caiman]
     variant: sigma-0.3
     set: {method.sigma: 0.3}
+# 128 envs, the budget of every rung but E4b/E4c, pinned since the `paper` profile took 1024 (issue 24)
+profiles:
+  paper:
+    set: {train.num_envs: 128}

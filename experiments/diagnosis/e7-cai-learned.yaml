@@ -37,3 +37,7 @@ groups:
     methods: [cai_learned]
     variant: default-init-16
     set: {train.dynamics.output_init: default, train.dynamics.updates_per_iteration: 16}
+# 128 envs, the budget of every rung but E4b/E4c, pinned since the `paper` profile took 1024 (issue 24)
+profiles:
+  paper:
+    set: {train.num_envs: 128}

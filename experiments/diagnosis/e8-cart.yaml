@@ -30,3 +30,7 @@ groups:
     methods: [caiman]
     variant: rolling-0.1
     set: {task.object.rolling_friction: 0.1}
+# 128 envs, the budget of every rung but E4b/E4c, pinned since the `paper` profile took 1024 (issue 24)
+profiles:
+  paper:
+    set: {train.num_envs: 128}

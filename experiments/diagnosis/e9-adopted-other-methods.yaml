@@ -42,3 +42,7 @@ groups:
   - tasks: [single_object]
     methods: [cai_learned]
     variant: cai_learned-adopted
+# 128 envs, the budget of every rung but E4b/E4c, pinned since the `paper` profile took 1024 (issue 24)
+profiles:
+  paper:
+    set: {train.num_envs: 128}

@@ -2,23 +2,27 @@
 # Iteration counts per task come from each experiment (Fig. 4: 1500 / 1500 / 2000; cart 1500;
 # transfer 1500).
 #
-# Budget choice for a 2-core machine (issue 9). The paper trains thousands of envs on a GPU; here
-# num_envs is the one free knob that sets the wall time. 128 envs x 10 steps = 1280 samples per
-# iteration: CAIMAN learned single_object at it (0.95 success at 1500, reports/learning-curves/),
-# and a run costs ~0.4 s per iteration on one core (~10-17 min per 1500-iteration run, depending on
-# what else runs). The three experiments hold 126k iterations (fig4 90k, cart 27k, transfer 9k):
-# about 8-12 h at two workers, spread over sessions (`caiman sweep` resumes). Kept as they are: the
-# iteration counts (the figures' x-axes), the physics (dt 0.01, 20 substeps per HL step: the planar
-# contact is stable there, coarser steps were not measured) and the 800 eval episodes (success
-# estimates within +-3.5 points; cutting them to 200 would save ~9% of a run, not worth the noise).
-# Measured since (session 4): at 128 envs no method succeeds on single_wall, and a 512-env CAIMAN run
-# (38 min on one core) does not either, while a scripted detour solves the layout in 75% of episodes.
-# The wall tasks may need the paper's GPU-scale env counts; reports/README.md has the numbers.
-# Decision (session 5): the wall tasks keep 128 envs too. 4x the envs did not move single_wall off
-# zero, and the next step worth trying, Isaac-Lab-like 4096 envs, costs ~5 h per run on one core
-# (~240 core-hours, ~5 days of this machine, for the 42 wall and transfer runs). So the wall results
-# are measured at 128 envs, complete, and reports/README.md says that they do not test the paper's
-# wall claims at the paper's scale.
+# Budget (issue 24, chosen from diagnosis rung E4c, reports/diagnosis/README.md): 1024 envs x 10 HL
+# steps = 10 240 samples per iteration, the same for every task and method of the three paper
+# experiments. 1024 is the smallest env count in the ladder (which tried 128 and 1024) at which
+# CAIMAN learned the adopted single_wall: E4c, 1500 iterations, 0.000 / 0.873 / 0.000, the first
+# wall success of any run here; at 128 envs under this design CAIMAN ends at 0.000 on every seed
+# (E2b's fixed-no-norm arm, reproduced bit for bit by E5), as did all 18 single_wall runs of the
+# first reproduction. That 1024 envs learn it on every seed is not shown, and E4c ran with E4's
+# arena (an object-out-of-bounds termination), which this profile does not adopt: at 128 envs it
+# changed neither target visits nor success (E4). Measured cost on the 2-core machine: 87-89 min per
+# 1500-iteration run with two runs side by side, one thread each (E4c; ~3.5 s per iteration:
+# physics, CAI over K^2 sampled commands and PPO's 20 minibatch steps each grow with the env count);
+# multi_wall's 2000 iterations scale to ~116 min (not measured). The three experiments' 78 runs take
+# ~61 h on two lanes, so they run over several sessions in the order that tests the paper's claims
+# soonest (experiments/README.md). Kept as they are: the iteration counts (the figures' x-axes), the
+# physics (dt 0.01, 20 substeps per HL step) and the 800 eval episodes (success within +-3.5
+# points).
+# History: the first reproduction (issue 9) ran at 128 envs, ~15 min per run, chosen for this
+# machine; single_object was learnable there, the wall tasks were not (its results:
+# reports/README.md, moved to reports/archive/first-reproduction/ when the rerun's exports replace
+# them). Diagnosis rungs at 128 envs pin that count in their own `profiles.paper`, so their runs
+# keep their identity.
 #
 # The HL action handling (adopted 2026-12-23 from diagnosis rungs E1, E1b and E1c,
 # reports/diagnosis/README.md; the paper does not state it): the Gaussian's mean is bounded by
@@ -43,10 +47,11 @@
 # seed, is missed by CAIMAN's seed 0 (iteration 800 against 700). The spec defaults stay the first
 # reproduction's (adaptive, 1e-3, normalised inputs).
 description: >-
-  The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics with 128 envs,
-  chosen for a 2-core machine: the three paper experiments in about 8-12 h (why: registry/profiles/paper.yaml).
+  The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics with 1024 envs,
+  the smallest count at which CAIMAN learned single_wall (diagnosis E4c): ~87 min per 1500-iteration
+  run on one core, the three paper experiments in ~61 h on 2 cores (why: registry/profiles/paper.yaml).
 set:
-  train.num_envs: 128
+  train.num_envs: 1024
 # The design choices this profile adopts (the comments above): beneath an experiment's own `set`,
 # so a diagnosis arm that sets one of these fields keeps its value.
 defaults:
