@@ -100,13 +100,15 @@ def test_other_experiments_expand(catalog: Catalog) -> None:
     assert all(r.train.iterations < 50 and r.train.num_envs <= 32 for r in smoke)
 
 
-@pytest.mark.parametrize(
-    "rung", sorted(p.name for p in (Path(__file__).parents[1] / "experiments" / "diagnosis").glob("*.yaml"))
-)
-def test_every_diagnosis_rung_expands_to_three_seeds_per_arm(catalog: Catalog, rung: str) -> None:
+# the diagnosis rungs, experiments/diagnosis/*.yaml
+_RUNGS = sorted((REPO / "experiments" / "diagnosis").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("rung", _RUNGS, ids=lambda p: p.name)
+def test_every_diagnosis_rung_expands_to_three_seeds_per_arm(catalog: Catalog, rung: Path) -> None:
     """A rung is arms x 3 seeds at one budget: distinct runs, every arm with the same seeds and
     iterations per task (the ladder's rule: the same budget for every arm)."""
-    runs = expand(catalog, str(Path(__file__).parents[1] / "experiments" / "diagnosis" / rung))
+    runs = expand(catalog, str(rung))
     assert len({r.hash for r in runs}) == len(runs)
     arms: dict[tuple, set] = {}
     for r in runs:
@@ -118,11 +120,9 @@ def test_every_diagnosis_rung_expands_to_three_seeds_per_arm(catalog: Catalog, r
         assert len({(r.train.num_envs, r.train.eval_interval, r.train.eval_episodes) for r in same}) == 1
 
 
-@pytest.mark.parametrize(
-    "rung", sorted(p.name for p in (Path(__file__).parents[1] / "experiments" / "diagnosis").glob("*.yaml"))
-)
+@pytest.mark.parametrize("rung", _RUNGS, ids=lambda p: p.name)
 def test_a_diagnosis_rung_keeps_its_runs_when_the_paper_budget_changes(
-    catalog: Catalog, rung: str, tmp_path: Path
+    catalog: Catalog, rung: Path, tmp_path: Path
 ) -> None:
     """A rung states its own env count, so a new `paper` budget (issue 24 took it from 128 to 1024)
     leaves its runs' hashes, and so its committed export, as they were."""
@@ -130,8 +130,9 @@ def test_a_diagnosis_rung_keeps_its_runs_when_the_paper_budget_changes(
     other["set"]["train.num_envs"] = 7
     (tmp_path / "profiles").mkdir()
     (tmp_path / "profiles" / "paper.yaml").write_text(yaml.safe_dump(other))
-    path = str(Path(__file__).parents[1] / "experiments" / "diagnosis" / rung)
-    assert [r.hash for r in expand(Catalog([tmp_path]), path)] == [r.hash for r in expand(catalog, path)]
+    assert [r.hash for r in expand(Catalog([tmp_path]), str(rung))] == [
+        r.hash for r in expand(catalog, str(rung))
+    ]
 
 
 def test_profiles_change_budgets_not_identity(catalog: Catalog) -> None:
