@@ -1,6 +1,7 @@
 """Windowed means of training metrics per run of one experiment, from the MLflow store, as CSV.
 
-Used for reports/README.md's transfer comparison, where success alone is zero for every run:
+Used for the first reproduction's transfer comparison (reports/archive/first-reproduction/README.md), where
+success alone is zero for every run:
     MLFLOW_TRACKING_URI=... python reports/training_signals.py paper-transfer > reports/paper-transfer/training-signals.csv
 """
 

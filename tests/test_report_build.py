@@ -264,13 +264,13 @@ def test_duplicate_runs_of_a_hash_prefer_the_finished_one(tmp_path, monkeypatch)
 
 @pytest.mark.parametrize("experiment", ["paper-fig4", "paper-cart", "paper-transfer"])
 def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path, monkeypatch) -> None:
-    """The committed first-reproduction exports were made with 128 envs, the axis-aligned box friction,
+    """The archived first-reproduction exports were made with 128 envs, the axis-aligned box friction,
     the cart's rolling friction 0.03, the unbounded action mean with std 1.0 and PPO's adaptive learning
     rate from 1e-3 with normalised inputs: with those overrides (their export.json's) every
     run matches its spec and the tables come out byte-identical; under the current paper profile and
     physics none does (a new sweep retrains every run)."""
     monkeypatch.delenv("CAIMAN_CATALOG", raising=False)
-    committed = REPO / "reports" / experiment
+    committed = REPO / "reports" / "archive" / "first-reproduction" / experiment
     # and the cart's rolling friction before the coasting rule (a box's default, so no-op on boxes)
     legacy = {
         "train.num_envs": 128,
@@ -292,3 +292,30 @@ def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path,
         assert (tmp_path / "old" / name).read_bytes() == (committed / name).read_bytes(), name
     now = build_report(experiment, None, tmp_path / "new", committed / "histories.csv", render_tasks=False)
     assert now.finished == 0
+
+
+# the rerun's exports (issue 24), committed as its runs finish; paper-fig4's runs come first
+_RERUN = [
+    e
+    for e in ("paper-fig4", "paper-cart", "paper-transfer")
+    if (REPO / "reports" / e / "histories.csv").is_file()
+]
+
+
+def test_the_rerun_has_an_export() -> None:
+    assert "paper-fig4" in _RERUN
+
+
+@pytest.mark.parametrize("experiment", _RERUN)
+def test_the_rerun_reports_rebuild_from_their_exports(experiment: str, tmp_path, monkeypatch) -> None:
+    """The rerun's committed reports were written from the store under today's paper profile, with no
+    overrides: rebuilt from their export they give the same tables byte for byte, and every run the
+    summary counts as finished matches its spec today (a changed profile or physics would miss them)."""
+    monkeypatch.delenv("CAIMAN_CATALOG", raising=False)
+    committed = REPO / "reports" / experiment
+    assert read_manifest(committed / "histories.csv").overrides == {}
+    res = build_report(experiment, None, tmp_path / "again", committed / "histories.csv", render_tasks=False)
+    for name in ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv"):
+        assert (tmp_path / "again" / name).read_bytes() == (committed / name).read_bytes(), name
+    finished = pd.read_csv(committed / "histories.csv").query("status == 'FINISHED'")["hash"].nunique()
+    assert res.finished == finished > 0

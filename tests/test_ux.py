@@ -14,6 +14,9 @@ from .conftest import REPO
 from .tracking import run_cli
 
 COMMITTED = ("paper-fig4", "paper-cart", "paper-transfer")
+# the first reproduction's exports: complete, with the overrides of their time (the rerun's reports/paper-*
+# fill as its runs finish)
+ARCHIVE = REPO / "reports" / "archive" / "first-reproduction"
 CSVS = ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv", "export.json")
 _FRICTION = "--set task.object.ground_friction=axis_aligned"
 _ACTION = (
@@ -30,10 +33,11 @@ LEGACY = {
 
 
 def fresh_clone(folder: Path, monkeypatch) -> Path:
-    """`folder` holding the committed exports (histories.csv, export.json, the CAI trace) as a fresh
-    clone does, with no MLflow store: the default sqlite file mlflow.db in the working folder."""
+    """`folder` holding the archived first reproduction's exports (histories.csv, export.json, the CAI
+    trace) in reports/<name> as a fresh clone holds its exports, with no MLflow store: the default sqlite
+    file mlflow.db in the working folder."""
     for name in COMMITTED:
-        src, dst = REPO / "reports" / name, folder / "reports" / name
+        src, dst = ARCHIVE / name, folder / "reports" / name
         dst.mkdir(parents=True)
         for item in ("histories.csv", "export.json", "cai_contact_trace.npz"):
             if (src / item).is_file():
@@ -59,7 +63,7 @@ def test_report_all_on_a_fresh_clone_rebuilds_the_committed_reports(tmp_path, mo
         assert done == expected, built
         for item in CSVS:
             got = (tmp_path / "reports" / name / item).read_bytes()
-            assert got == (REPO / "reports" / name / item).read_bytes(), f"{name}/{item}"
+            assert got == (ARCHIVE / name / item).read_bytes(), f"{name}/{item}"
         readme = (tmp_path / "reports" / name / "README.md").read_text()
         assert f"--from-export reports/{name}/histories.csv {LEGACY[name]}" in readme
         assert f"source: exported histories reports/{name}/histories.csv." in readme

@@ -20,8 +20,7 @@
 # points).
 # History: the first reproduction (issue 9) ran at 128 envs, ~15 min per run, chosen for this
 # machine; single_object was learnable there, the wall tasks were not (its results:
-# reports/README.md, moved to reports/archive/first-reproduction/ when the rerun's exports replace
-# them). Diagnosis rungs at 128 envs pin that count in their own `profiles.paper`, so their runs
+# reports/archive/first-reproduction/). Diagnosis rungs at 128 envs pin that count in their own `profiles.paper`, so their runs
 # keep their identity.
 #
 # The HL action handling (adopted 2026-12-23 from diagnosis rungs E1, E1b and E1c,
