@@ -126,6 +126,12 @@ CASES = [
         ["--seed", "7 not in experiment", "has: 0"],
     ),
     (
+        "missing export to skip",
+        ["sweep", "smoke", "--skip-exported", "reports/nothing/histories.csv"],
+        {},
+        ["--skip-exported", "no such file: reports/nothing/histories.csv"],
+    ),
+    (
         "unknown executor",
         ["sweep", "smoke", "--executor", "slurm"],
         {},

@@ -202,6 +202,48 @@ def test_rebuild_from_exported_histories_equals_mlflow_report(tiny, tmp_path, mo
     assert (tmp_path / "rebuilt" / "histories.csv").read_bytes() == before
 
 
+def test_a_store_missing_exported_runs_never_overwrites_them(tiny, tmp_path, monkeypatch, cli) -> None:
+    """A store that lacks finished runs the folder's export holds (a lost store, started again):
+    the report refuses (exit 2, nothing written) unless told to keep them (the export's rows, so the
+    files equal the report from the full store) or to drop them."""
+    root, _ = tiny
+    use_registry(monkeypatch, tmp_path / "registry")
+    client = use_store(monkeypatch, tmp_path / "partial")
+    lost = {0, 1}  # single_object CAIMAN seeds written only in the first store
+    for spec in specs("report-tiny"):
+        key = (spec.task.name, spec.variant)
+        if spec.seed in CURVES.get(key, {}) and not (
+            key == ("single_object", "caiman") and spec.seed in lost
+        ):
+            write_run(client, spec, CURVES[key][spec.seed])
+        elif (*key, spec.seed) in UNFINISHED:
+            curve, status, progress = UNFINISHED[(*key, spec.seed)]
+            write_run(client, spec, curve, status=status, progress=progress)
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in CSVS:
+        (out / name).write_bytes((root / "report" / name).read_bytes())
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    res = cli("report", "report-tiny", "--out", str(out))
+    assert res.code == 2, res
+    error = res.err.splitlines()[-1]  # after the store line
+    assert error.startswith("error: ") and "Traceback" not in res.err
+    assert str(out / "histories.csv") in error and "holds 2 finished run(s) of report-tiny" in error
+    assert "--keep-exported" in error and "--drop-exported" in error
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+    kept = build_report("report-tiny", None, out, render_tasks=False, keep_exported=True)
+    assert kept.finished == 10 and "2 finished runs kept from exported histories" in kept.source
+    for name in CSVS:
+        assert (out / name).read_bytes() == (root / "report" / name).read_bytes(), name
+
+    dropped = build_report("report-tiny", None, out, render_tasks=False, keep_exported=False)
+    assert dropped.finished == 8
+    h = read_histories(out / "histories.csv")
+    assert not ((h["variant"] == "caiman") & (h["task"] == "single_object") & h["seed"].isin(lost)).any()
+
+
 def test_readme_embeds_figures_command_and_hashes(tiny) -> None:
     root, _ = tiny
     readme = (root / "report" / "README.md").read_text()

@@ -153,6 +153,32 @@ def test_second_invocation_runs_nothing(store) -> None:
     assert now == store.mtimes  # no worker touched a checkpoint
 
 
+def test_a_lost_store_skips_the_runs_its_export_holds(store, tmp_path: Path, monkeypatch) -> None:
+    """After the store is lost, --skip-exported trains only what the committed export lacks: here
+    heuristics seed 0, marked unfinished in the export, is trained; CAIMAN seed 0 is not."""
+    from caiman.report import build_report, read_histories
+    from caiman.report.export import write_histories
+
+    reg = ("--catalog", str(store.registry))
+    monkeypatch.setenv("CAIMAN_CATALOG", str(store.registry))
+    export = build_report(EXPERIMENT, None, tmp_path / "export", render_tasks=False).out / "histories.csv"
+    monkeypatch.delenv("CAIMAN_CATALOG")
+    frame = read_histories(export)
+    by = {(s.method.name, s.seed): s.hash for s in store.specs}
+    frame.loc[frame["hash"] == by[("heuristics", 0)], "status"] = "RUNNING"
+    write_histories(frame, export)
+    (tmp_path / "fresh").mkdir()
+    use_store(tmp_path / "fresh", monkeypatch)
+
+    res = run_cli(*reg, "sweep", EXPERIMENT, "--seed", "0", "--no-gifs", "--skip-exported", str(export))
+    assert res.code == 0, res.err
+    assert f"1 of 2 runs finished in {export}: not trained again" in res.out
+    assert _runs()["hash"].tolist() == [by[("heuristics", 0)]]
+    again = run_cli(*reg, "sweep", EXPERIMENT, "--seed", "1", "--skip-exported", str(export))
+    assert again.code == 0 and f"2 of 2 runs finished in {export}" in again.out
+    assert len(_runs()) == 1
+
+
 def test_finished_caiman_runs_register_their_residual(store) -> None:
     from caiman.track.store import client
 

@@ -75,6 +75,15 @@ def report(
     ] = None,
     all_: Annotated[bool, typer.Option("--all", help="every paper experiment present in the store")] = False,
     set_: SetOpt = None,
+    keep_exported: Annotated[
+        bool | None,
+        typer.Option(
+            "--keep-exported/--drop-exported",
+            help="from the store over an export holding finished runs the store lacks: keep them from "
+            "the export, or drop them (default: refuse)",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Figures, summary.csv/md and a README from the MLflow store, or from the committed
     reports/EXPERIMENT/histories.csv (with the --set overrides of its export.json) when the store holds
@@ -82,7 +91,7 @@ def report(
     import shlex
 
     from caiman.report import build_all, build_report
-    from caiman.report.build import plan_all
+    from caiman.report.build import plan_all, refuse_losses
     from caiman.report.sources import ReportSource, choose_source
     from caiman.track.store import check_reachable, store_line, tracking_uri
 
@@ -92,9 +101,11 @@ def report(
             raise SpecError("--set", "applies to one experiment's report, not to --all")
         check_reachable()
         typer.echo(store_line(), err=True)
+        plan = plan_all(Path("reports"))
+        if keep_exported is None:  # before the traces: a refused report writes nothing
+            refuse_losses([(src, Path("reports") / src.experiment) for src in plan], State.catalog())
         for name in ("paper-fig4", "smoke"):
             _record_trace(name, Path("reports") / name)
-        plan = plan_all(Path("reports"))
         for src in plan:
             typer.echo(f"{src.experiment}: {src.describe(tracking_uri())}")
         if all(src.source is None for src in plan):
@@ -104,7 +115,9 @@ def report(
                 f"no runs of {names} in {tracking_uri()} and no reports/<experiment>/histories.csv to "
                 "rebuild from: run a sweep first (caiman sweep smoke)",
             )
-        results = build_all(Path("reports"), command=command, catalog=State.catalog(), plan=plan)
+        results = build_all(
+            Path("reports"), command=command, catalog=State.catalog(), plan=plan, keep_exported=keep_exported
+        )
     else:
         if experiment is None:
             raise SpecError("EXPERIMENT", "name an experiment, or pass --all")
@@ -119,6 +132,8 @@ def report(
             src = choose_source(experiment, folder, overrides)
             if src.source is None:  # neither: an empty report from the store that says so
                 src = ReportSource(experiment, "mlflow", None, overrides)
+            if src.source == "mlflow" and keep_exported is None:
+                refuse_losses([(src, folder)], State.catalog())
             typer.echo(f"{experiment}: {src.describe(tracking_uri())}")
             if src.source == "mlflow":
                 _record_trace(experiment, folder)
@@ -133,6 +148,7 @@ def report(
                 command=command if src.source == "mlflow" or from_export is not None else None,
                 catalog=State.catalog(),
                 overrides=src.overrides,
+                keep_exported=keep_exported,
             )
         ]
     for res in results:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import signal
 import time
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -94,6 +95,14 @@ def sweep(
     task: TaskOpt = None,
     method: MethodOpt = None,
     seed: SeedOpt = None,
+    skip_exported: Annotated[
+        Path | None,
+        typer.Option(
+            "--skip-exported",
+            help="an exported histories.csv (reports/EXPERIMENT/histories.csv): its finished runs are not "
+            "trained again, e.g. after the store was lost (their models stay missing from this store)",
+        ),
+    ] = None,
 ) -> None:
     """Run every RunSpec of an experiment: finished ones are skipped, unfinished ones resumed."""
     from caiman.orchestrate.execute import check_backends, check_workdir
@@ -105,6 +114,10 @@ def sweep(
     if threads is not None and executor == "ray":
         raise SpecError("--threads", "only for the local executor; Ray splits its CPUs over --workers")
     specs = selected_specs(experiment, profile, set_, task, method, seed)
+    if skip_exported is not None:
+        specs = _not_exported(specs, skip_exported)
+        if not specs:
+            return
     check_backends(specs)
     check_reachable()
     check_workdir()
@@ -146,6 +159,18 @@ def sweep(
         typer.echo(f"  FAILED {st.spec.run_name} [{st.spec.hash}]: {st.error}", err=True)
     if result.failed:
         raise typer.Exit(1)
+
+
+def _not_exported(specs: list, histories: Path) -> list:
+    """`specs` less those FINISHED in the exported `histories` (same experiment), said in one line."""
+    from caiman.report.export import finished_hashes
+
+    if not histories.is_file():
+        raise SpecError("--skip-exported", f"no such file: {histories}")
+    done = finished_hashes(histories, specs[0].experiment)
+    left = [s for s in specs if s.hash not in done]
+    typer.echo(f"{len(specs) - len(left)} of {len(specs)} runs finished in {histories}: not trained again")
+    return left
 
 
 def status(

@@ -13,11 +13,12 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from caiman.catalog import Catalog
-from caiman.report.data import FINISHED, MISSING, Collected, collect, from_store
-from caiman.report.export import write_histories
+from caiman.errors import SpecError
+from caiman.report.data import FINISHED, MISSING, Collected, collect, exported_only, from_store
+from caiman.report.export import read_histories, write_histories
 from caiman.report.figures import cai_contact_figure, save, success_figure
 from caiman.report.manifest import MANIFEST_FILE, Manifest, read_manifest, set_args, write_manifest
-from caiman.report.sources import ReportSource, choose_source
+from caiman.report.sources import HISTORIES_FILE, ReportSource, choose_source
 from caiman.report.stats import BOOTSTRAP_REPS, mean_curves, summarise
 from caiman.report.style import PAPER_EXPERIMENTS, reference_variant, styles, task_title
 from caiman.report.write import missing_frame, readme_markdown, summary_markdown, write_csv
@@ -62,6 +63,7 @@ def build_report(
     reps: int = BOOTSTRAP_REPS,
     catalog: Catalog | None = None,
     overrides: dict[str, Any] | None = None,
+    keep_exported: bool | None = None,
 ) -> ReportResult:
     """Write success.png/.pdf, summary.csv/.md, aggregate.csv, missing.csv, histories.csv with its
     export.json (experiment, profile, overrides), README.md (plus tasks/<task>.png and cai_contact.png
@@ -70,11 +72,19 @@ def build_report(
     `source`: "mlflow" (the configured store) or the path of an exported histories.csv. `profile`: None
     takes the experiment's default profile, or the profile its runs were made with if the default has none.
     Missing and unfinished runs are listed, never fatal.
+
+    Built from the store over an out/histories.csv holding finished runs the store does not (a lost
+    or fresh store): `keep_exported` True keeps those runs (from the export), False drops them, None
+    refuses with a SpecError before anything is written.
     """
     out = Path(out) if out is not None else Path("reports") / Path(experiment).stem
+    previous = out / HISTORIES_FILE
+    keep = previous if from_store(source) and keep_exported and previous.is_file() else None
     collected = collect(
-        experiment, profile, source, catalog, overrides
+        experiment, profile, source, catalog, overrides, keep=keep
     )  # read first: `source` may be out/histories.csv
+    if from_store(source) and keep_exported is None:
+        refuse_loss(collected, previous)
     out.mkdir(parents=True, exist_ok=True)
     notes = data_notes(collected) + manifest_notes(source, overrides or {})
     finished = collected.finished
@@ -138,14 +148,19 @@ def build_all(
     command: str = "caiman report --all",
     catalog: Catalog | None = None,
     plan: list[ReportSource] | None = None,
+    keep_exported: bool | None = None,
 ) -> list[ReportResult]:
     """A report in out_root/<name> for each of paper-fig4, paper-cart, paper-transfer, smoke that has
     runs in the store or a histories.csv in out_root/<name> (`plan`, default plan_all(out_root)).
 
     A report rebuilt from its export gets the full `caiman report ... --from-export ... --set ...`
-    line as its command; one built from the store gets `command`."""
+    line as its command; one built from the store gets `command`. `keep_exported`: as in
+    build_report, checked for every experiment before any is written."""
     results = []
-    for src in plan_all(out_root) if plan is None else plan:
+    plan = plan_all(out_root) if plan is None else plan
+    if keep_exported is None:
+        refuse_losses([(src, Path(out_root) / src.experiment) for src in plan], catalog)
+    for src in plan:
         if src.source is None:
             continue
         results.append(
@@ -158,9 +173,37 @@ def build_all(
                 command=command if src.source == "mlflow" else None,
                 catalog=catalog,
                 overrides=src.overrides,
+                keep_exported=keep_exported,
             )
         )
     return results
+
+
+def refuse_losses(reports: list[tuple[ReportSource, Path]], catalog: Catalog | None = None) -> None:
+    """refuse_loss for each store-built report of `reports` (source, output folder), before any of
+    them is written."""
+    for src, out in reports:
+        if src.source is not None and from_store(src.source):
+            collected = collect(src.experiment, src.profile, src.source, catalog, src.overrides)
+            refuse_loss(collected, Path(out) / HISTORIES_FILE)
+
+
+def refuse_loss(collected: Collected, previous: Path) -> None:
+    """SpecError when the export at `previous` holds finished runs that `collected` (built from the
+    store) does not: writing the report over it would lose them."""
+    if not previous.is_file():
+        return
+    frame = read_histories(previous)
+    lost = exported_only(frame, collected.experiment, set(collected.expected["hash"]), collected.expected)
+    if lost.empty:
+        return
+    shown = ", ".join(lost["hash"][:4]) + (", ..." if len(lost) > 4 else "")
+    raise SpecError(
+        str(previous),
+        f"holds {len(lost)} finished run(s) of {collected.experiment} that the store does not ({shown}); "
+        "a report from the store alone would drop them: --keep-exported keeps them, --drop-exported "
+        "rebuilds from the store alone",
+    )
 
 
 # --------------------------------------------------------------------------- pieces

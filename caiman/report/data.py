@@ -155,6 +155,17 @@ def export_runs(frame: pd.DataFrame, experiment: str) -> tuple[pd.DataFrame, dic
     return runs.reset_index(drop=True), curves
 
 
+def exported_only(
+    frame: pd.DataFrame, experiment: str, expected: set[str], store: pd.DataFrame
+) -> pd.DataFrame:
+    """The export's run rows (RUN_TABLE_COLUMNS but start_time/run_id) that are FINISHED, expected,
+    and not FINISHED in the `store` run table: what a report from the store alone would drop."""
+    runs = export_runs(frame, experiment)[0]
+    done = set(store.loc[store["status"] == FINISHED, "hash"])
+    held = runs[(runs["status"] == FINISHED) & runs["hash"].isin(expected) & ~runs["hash"].isin(done)]
+    return held[["hash", "profile", "status", "progress"]].reset_index(drop=True)
+
+
 def export_train_seconds(frame: pd.DataFrame, experiment: str) -> dict[str, float]:
     """The per-hash compute time held in an exported histories frame."""
     rows = frame[frame["experiment"] == experiment].drop_duplicates("hash")
@@ -183,15 +194,20 @@ def collect(
     source: str | Path = "mlflow",
     catalog: Catalog | None = None,
     overrides: dict[str, Any] | None = None,
+    keep: Path | None = None,
 ) -> Collected:
     """Expected RunSpecs (profile: given, else inferred from the runs) matched to the source's runs.
 
     A run FINISHED in the store whose history is shorter than its spec implies (an evaluation or
-    an iteration missing) gets status INCOMPLETE: it is listed, never counted as finished."""
+    an iteration missing) gets status INCOMPLETE: it is listed, never counted as finished.
+    `keep` (with the store as source): an exported histories.csv whose FINISHED runs stand in for
+    expected runs the store does not hold finished (a store lost or started afresh); the source
+    line names how many."""
     catalog = catalog or Catalog.from_env()
     exp = catalog.experiment(experiment)
     exported: dict[str, pd.DataFrame] | None = None
     seconds: dict[str, float] = {}
+    kept: dict[str, pd.DataFrame] = {}
     if from_store(source):
         from caiman.track.store import store_label
 
@@ -206,6 +222,14 @@ def collect(
     expected = expected_frame(specs)
     picked = pick_runs(table[table["hash"].isin(set(expected["hash"]))])
     ignored = table[~table["hash"].isin(set(expected["hash"]))].reset_index(drop=True)
+    if keep is not None and from_store(source):
+        frame = read_histories(Path(keep))
+        held = exported_only(frame, exp.name, set(expected["hash"]), picked)
+        kept = {h: c for h, c in export_runs(frame, exp.name)[1].items() if h in set(held["hash"])}
+        seconds = {h: s for h, s in export_train_seconds(frame, exp.name).items() if h in kept}
+        stand_in = held.assign(start_time=0, run_id=None)[RUN_TABLE_COLUMNS]
+        picked = pd.concat([picked[~picked["hash"].isin(kept)], stand_in], ignore_index=True)
+        where += f" and {len(kept)} finished runs kept from exported histories {relative(Path(keep))}"
     by_hash = picked.set_index("hash")
     expected["status"] = [by_hash["status"].get(h, MISSING) for h in expected["hash"]]
     expected["progress"] = pd.array(
@@ -218,8 +242,9 @@ def collect(
     parts = []
     incomplete: dict[str, str] = {}
     for i, row in expected[expected["status"] != MISSING].iterrows():
-        if exported is not None:
-            curve = exported.get(row.hash, pd.DataFrame(columns=CURVE_COLUMNS))
+        if exported is not None or row.hash in kept:
+            curves = exported if exported is not None else kept
+            curve = curves.get(row.hash, pd.DataFrame(columns=CURVE_COLUMNS))
             train_s = seconds.get(row.hash, float("nan"))
             progress = None
         else:
