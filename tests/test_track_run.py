@@ -110,3 +110,17 @@ def test_a_resume_elsewhere_takes_the_uploaded_checkpoint(store, spec, tmp_path:
     empty = RunTracker.open(resolve_single(Catalog([]), "single_wall", "caiman", 0, "smoke"))
     fetch_checkpoint(empty, tmp_path / "none")  # nothing uploaded: start from scratch
     assert not (tmp_path / "none" / "checkpoint.pt").exists()
+
+
+def test_artifacts_live_beside_the_sqlite_store_not_the_working_folder(tmp_path: Path, monkeypatch) -> None:
+    """A store outside the work tree (a background queue's) keeps its models with it: a registered
+    residual written from one checkout is found from another."""
+    from caiman.track.store import client, ensure_experiment
+
+    (tmp_path / "store").mkdir()
+    (tmp_path / "checkout").mkdir()
+    use_store(tmp_path / "store", monkeypatch)
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'store' / 'mlflow.db'}")
+    monkeypatch.chdir(tmp_path / "checkout")
+    exp = client().get_experiment(ensure_experiment("elsewhere"))
+    assert exp.artifact_location == (tmp_path / "store" / "mlartifacts" / "elsewhere").as_uri()

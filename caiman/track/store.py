@@ -71,7 +71,10 @@ def artifact_root() -> str | None:
     """Artifact location for new experiments: `mlartifacts/` beside an embedded store; the server's default otherwise."""
     if os.environ.get("MLFLOW_TRACKING_URI", "").startswith(("http://", "https://")):
         return None
-    return (Path.cwd() / DEFAULT_ARTIFACTS).as_uri()
+    db = sqlite_file()
+    # beside the database, not in the working folder: a store kept outside the work tree (a queue's)
+    # keeps its models with it whichever checkout ran the sweep
+    return ((db.resolve().parent if db is not None else Path.cwd()) / DEFAULT_ARTIFACTS).as_uri()
 
 
 def retry_locked(fn: Callable[..., T], attempts: int = 30) -> Callable[..., T]:
