@@ -104,6 +104,7 @@ def report(
         plan = plan_all(Path("reports"))
         if keep_exported is None:  # before the traces: a refused report writes nothing
             refuse_losses([(src, Path("reports") / src.experiment) for src in plan], State.catalog())
+            keep_exported = False  # checked: nothing to drop (finished runs never leave a store)
         for name in ("paper-fig4", "smoke"):
             _record_trace(name, Path("reports") / name)
         for src in plan:
@@ -134,6 +135,7 @@ def report(
                 src = ReportSource(experiment, "mlflow", None, overrides)
             if src.source == "mlflow" and keep_exported is None:
                 refuse_losses([(src, folder)], State.catalog())
+                keep_exported = False  # checked: nothing to drop (finished runs never leave a store)
             typer.echo(f"{experiment}: {src.describe(tracking_uri())}")
             if src.source == "mlflow":
                 _record_trace(experiment, folder)

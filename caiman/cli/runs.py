@@ -163,7 +163,7 @@ def sweep(
 
 def _not_exported(specs: list, histories: Path) -> list:
     """`specs` less those FINISHED in the exported `histories` (same experiment), said in one line."""
-    from caiman.report.export import finished_hashes
+    from caiman.report.data import finished_hashes
 
     if not histories.is_file():
         raise SpecError("--skip-exported", f"no such file: {histories}")

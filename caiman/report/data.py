@@ -166,6 +166,12 @@ def exported_only(
     return held[["hash", "profile", "status", "progress"]].reset_index(drop=True)
 
 
+def finished_hashes(path: Path, experiment: str) -> set[str]:
+    """The hashes of `experiment`'s FINISHED runs in the histories CSV at `path`."""
+    runs = export_runs(read_histories(path), experiment)[0]
+    return set(runs.loc[runs["status"] == FINISHED, "hash"])
+
+
 def export_train_seconds(frame: pd.DataFrame, experiment: str) -> dict[str, float]:
     """The per-hash compute time held in an exported histories frame."""
     rows = frame[frame["experiment"] == experiment].drop_duplicates("hash")

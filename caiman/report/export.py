@@ -127,9 +127,3 @@ def _parse(kind: type, text: str, source: str, col: str, row: int) -> object:
         what = "an integer" if kind is int else "a number"
         # row 1 is the header line: data row i is line i + 2
         raise SpecError(source, f"line {row + 2}: expected {what} or nothing, got {text!r}", col) from None
-
-
-def finished_hashes(path: Path, experiment: str) -> set[str]:
-    """The hashes of `experiment`'s FINISHED runs in the histories CSV at `path` (read_histories)."""
-    frame = read_histories(path)
-    return set(frame.loc[(frame["experiment"] == experiment) & (frame["status"] == "FINISHED"), "hash"])
