@@ -11,7 +11,14 @@ import torch
 from caiman.catalog import Catalog
 from caiman.sim import scene
 from caiman.sim.env import PushEnv
-from caiman.sim.probe import RandomDirectionPusher, episode_outcomes, probe_task, release_distance
+from caiman.sim.probe import (
+    RandomDirectionPusher,
+    episode_outcomes,
+    probe_arena,
+    probe_task,
+    release_distance,
+)
+from caiman.spec import TaskSpec
 
 
 def test_random_direction_pusher_pushes_in_changing_directions() -> None:
@@ -77,3 +84,27 @@ def test_release_distance_is_the_longest_coast_over_the_randomisation() -> None:
     assert release_distance(cart, 1) <= cart.success_threshold  # the coasting rule, as committed
     rolling = cart.model_copy(update={"object": cart.object.model_copy(update={"rolling_friction": 0.03})})
     assert release_distance(rolling, 1) == pytest.approx(v**2 / (2 * 0.03 * scene.GRAVITY), rel=0.1)
+
+
+def test_arena_probe_holds_the_scripted_path_with_the_spare_on_every_side() -> None:
+    task = Catalog().task("multi_wall")
+    probe = probe_arena(task, spare=1.3, episodes=16, seed=0, nthread=1)
+    assert probe.episodes >= 16
+    # the path runs from the spawn area past the walls' lower ends to the target (5.4, 0)
+    assert probe.path_x[0] <= 1.7 and probe.path_x[1] >= 5.4
+    assert probe.path_y[0] < -1.2  # the pusher passes below the second wall's end (y = -1.2)
+    assert probe.arena_x[0] <= probe.path_x[0] - 1.3 and probe.arena_x[1] >= probe.path_x[1] + 1.3
+    assert probe.arena_y[0] <= probe.path_y[0] - 1.3 and probe.arena_y[1] >= probe.path_y[1] + 1.3
+    assert probe.arena_y[0] == -probe.arena_y[1]  # mirror routes round a wall stay inside
+    assert all(v / 0.5 == round(v / 0.5) for v in (*probe.arena_x, *probe.arena_y))
+    arena = TaskSpec.model_validate({**task.model_dump(), "arena": {"x": probe.arena_x, "y": probe.arena_y}})
+    assert arena.arena is not None  # the result is a valid task.arena
+
+
+def test_cli_probe_arena_prints_an_override(cli) -> None:
+    res = cli("probe", "arena", "single_wall", "--episodes", "8", "--json")
+    assert res.code == 0, res.err
+    data = json.loads(res.out)
+    assert set(data) >= {"path_x", "path_y", "arena_x", "arena_y", "spare", "episodes"}
+    bad = cli("probe", "arena", "nope")
+    assert bad.code == 2 and "nope" in bad.err

@@ -156,3 +156,28 @@ def probe_task_cmd(
         lowlevel_policy=lowlevel_policy_for(spec),
     )
     typer.echo(json.dumps(result.as_dict(), sort_keys=True) if as_json else format_probe(result))
+
+
+@probe_app.command("arena")
+def probe_arena_cmd(
+    task: Annotated[str, typer.Argument(help="task name")],
+    spare: Annotated[
+        float, typer.Option("--spare", min=0.0, help="margin beyond the path on every side (m)")
+    ] = 1.3,
+    episodes: Annotated[int, typer.Option("--episodes", min=1, help="scripted episodes to run")] = 128,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    as_json: Annotated[bool, typer.Option("--json", help="one JSON object")] = False,
+) -> None:
+    """The box the scripted pusher's object path and the target span on TASK, and an arena (object
+    out-of-bounds termination) that holds it with SPARE metres to spare; the task's own arena is
+    ignored while probing."""
+    import json
+    from dataclasses import asdict
+
+    from caiman.sim.probe import format_arena, probe_arena
+
+    spec = State.catalog().task(task)
+    if spec.robot != "planar":
+        raise SpecError("TASK", f"the arena probe drives the planar robot only, not {spec.robot!r}")
+    result = probe_arena(spec, spare=spare, episodes=episodes, seed=seed)
+    typer.echo(json.dumps(asdict(result), sort_keys=True) if as_json else format_arena(result))

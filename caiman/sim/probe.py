@@ -9,6 +9,9 @@ Three scripted policies run on the real env (domain randomisation on, as in trai
   the sparse reward yet. Its discovery rate is the share of HL steps at which the object is within
   eps_s of the target: how often the task reward is seen by undirected pushing.
 
+- arena: the box the scripted pusher's object path (and the target) spans, widened by a spare
+  margin: an object-out-of-bounds arena chosen from the task's solution, not from any learning run.
+
 - release: the object alone (robot and walls out of the way), launched along its own x axis (a
   cart's rolling axis) at the robot's top forward speed (command_limits.vx) and left to coast; its
   release distance is how far it travels, the longest over the corners of the mass and friction
@@ -227,6 +230,76 @@ def probe_task(
         scripted,
         straight,
         discovery,
+    )
+
+
+ARENA_STEP = 0.5  # m: arena bounds are rounded outward to this grid (E4's arena is on it)
+
+
+@dataclass(frozen=True)
+class ArenaProbe:
+    """The scripted pusher's object path extent (with the target's) and the arena around it (m)."""
+
+    task: str
+    episodes: int
+    path_x: tuple[float, float]
+    path_y: tuple[float, float]
+    spare: float
+    arena_x: tuple[float, float]
+    arena_y: tuple[float, float]
+
+    def as_set(self) -> str:
+        """The arena as a --set / YAML override."""
+        return f"task.arena={{x: [{self.arena_x[0]:g}, {self.arena_x[1]:g}], y: [{self.arena_y[0]:g}, {self.arena_y[1]:g}]}}"
+
+
+def _target_corners(task: TaskSpec) -> np.ndarray:
+    t = task.target
+    if t.kind == "area":
+        return np.array([(x, y) for x in t.x for y in t.y], dtype=float)
+    return np.array([t.xy], dtype=float)
+
+
+def probe_arena(
+    task: TaskSpec, spare: float = 1.3, episodes: int = 128, seed: int = 0, nthread: int | None = None
+) -> ArenaProbe:
+    """Run the scripted pusher for `episodes` full episodes (domain randomisation on) and take the
+    box every object centre and target stays in; the arena is that box widened by `spare` on each
+    side, made symmetric about y = 0 (every task is laid out about the x axis, and a policy may take
+    the mirror route round a wall the pusher passes on one side) and rounded outward to ARENA_STEP."""
+    n = min(episodes, 256)
+    env = PushEnv(task.model_copy(update={"arena": None}), n, seed, nthread=nthread)
+    policy = ScriptedPusher(task)
+    points = [_target_corners(task), env.object_pose()[:, :2].copy()]
+    done_count = 0
+    obs = env.get_observations()
+    with torch.inference_mode():
+        while done_count < episodes:
+            obs, _, dones, _ = env.step(policy(obs))
+            points.append(env.object_pose()[:, :2].copy())  # a reset env shows its new spawn
+            done_count += int(dones.sum())
+    allp = np.concatenate(points)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    half_y = max(abs(lo[1]), abs(hi[1]))
+    out_lo = np.floor((np.array([lo[0], -half_y]) - spare) / ARENA_STEP + 1e-9) * ARENA_STEP
+    out_hi = np.ceil((np.array([hi[0], half_y]) + spare) / ARENA_STEP - 1e-9) * ARENA_STEP
+    return ArenaProbe(
+        task.name,
+        done_count,
+        (round(float(lo[0]), 3), round(float(hi[0]), 3)),
+        (round(float(lo[1]), 3), round(float(hi[1]), 3)),
+        spare,
+        (float(out_lo[0]), float(out_hi[0])),
+        (float(out_lo[1]), float(out_hi[1])),
+    )
+
+
+def format_arena(probe: ArenaProbe) -> str:
+    """Plain-text lines of an ArenaProbe."""
+    return (
+        f"{probe.task}: the scripted pusher's object path and the target over {probe.episodes} episodes "
+        f"span x [{probe.path_x[0]:g}, {probe.path_x[1]:g}], y [{probe.path_y[0]:g}, {probe.path_y[1]:g}] m\n"
+        f"  arena with {probe.spare:g} m to spare: {probe.as_set()}"
     )
 
 
