@@ -270,3 +270,57 @@ def test_ray_workers_get_an_absolute_store(tmp_path: Path, monkeypatch) -> None:
     assert absolute_uri("sqlite:///mlflow.db") == f"sqlite:///{tmp_path.resolve()}/mlflow.db"
     assert absolute_uri(f"sqlite:///{tmp_path}/x.db") == f"sqlite:///{tmp_path}/x.db"
     assert absolute_uri("http://127.0.0.1:5000") == "http://127.0.0.1:5000"
+
+
+def test_copy_from_takes_another_experiments_finished_runs_instead_of_training(
+    swept, tmp_path: Path, monkeypatch
+) -> None:
+    """`--copy-from`: an experiment whose runs resolve to two of the swept ones' hashes gets them as
+    FINISHED copies (every metric history, the policy and residual artifacts, a new registered
+    residual version, the training's provenance, tagged with their source) without training; a
+    second sweep copies nothing more. A missing source experiment is bad input, refused before the
+    experiment is created."""
+    from caiman.track.query import experiment_runs
+    from caiman.track.run import COPIED_TAG
+    from caiman.track.store import client
+
+    folder = tmp_path / "store"
+    shutil.copytree(swept.folder, folder)
+    use_store(folder, monkeypatch, copy=False)
+    write_experiment(swept.registry, "twin", GROUPS, seeds=[0], profiles={"smoke": {"seeds": [0]}})
+    reg = ("--catalog", str(swept.registry))
+    bad = run_cli(*reg, "sweep", "twin", "--copy-from", "nope", "--no-gifs")
+    assert bad.code == 2 and "--copy-from" in bad.err and "nope" in bad.err
+    assert client().get_experiment_by_name("twin") is None  # refused before anything was created
+
+    res = run_cli(*reg, "sweep", "twin", "--copy-from", EXPERIMENT, "--no-gifs")
+    assert res.code == 0, res.err
+    assert "2 runs copied from quad" in res.out
+    c = client()
+    twin = experiment_runs("twin").set_index("hash")
+    quad = experiment_runs(EXPERIMENT).set_index("hash")
+    seed0 = [s for s in swept.specs if s.seed == 0]
+    assert set(twin.index) == {s.hash for s in seed0} and set(twin["status"]) == {"FINISHED"}
+    for spec in seed0:
+        new, old = c.get_run(twin.loc[spec.hash, "run_id"]), c.get_run(quad.loc[spec.hash, "run_id"])
+        assert new.data.tags[COPIED_TAG] == f"{EXPERIMENT}/{old.info.run_id}"
+        assert new.data.tags["caiman.experiment"] == "twin"
+        assert new.data.tags["caiman.git_commit"] == old.data.tags["caiman.git_commit"]
+        assert set(new.data.metrics) == set(old.data.metrics)
+        for key in ("eval/success_rate", "progress/iteration"):
+            assert steps(new.info.run_id, key) == steps(old.info.run_id, key)
+            assert [m.value for m in c.get_metric_history(new.info.run_id, key)] == [
+                m.value for m in c.get_metric_history(old.info.run_id, key)
+            ]
+        names = {a.path for a in c.list_artifacts(new.info.run_id)}
+        assert {"policy", "spec.json"} <= names
+        if spec.method.name == "caiman":
+            assert "dynamics" in names
+            versions = c.search_model_versions(f"run_id = '{new.info.run_id}'")
+            assert [v.tags["caiman.hash"] for v in versions] == [spec.hash]
+    # no run of twin was trained: its work folder root has no folder of twin's run ids
+    trained = {p.name for p in (folder / ".caiman" / "runs").glob("*/*")}
+    assert not trained & set(twin["run_id"])
+    again = run_cli(*reg, "sweep", "twin", "--copy-from", EXPERIMENT, "--no-gifs")
+    assert again.code == 0 and "0 runs copied" in again.out  # FINISHED here: skipped, not copied twice
+    assert len(experiment_runs("twin")) == 2

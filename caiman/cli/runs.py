@@ -103,6 +103,14 @@ def sweep(
             "trained again, e.g. after the store was lost (their models stay missing from this store)",
         ),
     ] = None,
+    copy_from: Annotated[
+        str | None,
+        typer.Option(
+            "--copy-from",
+            help="another experiment of the store: a run it finished under the same spec hash is copied "
+            "in (tagged caiman.copied_from) instead of trained again",
+        ),
+    ] = None,
 ) -> None:
     """Run every RunSpec of an experiment: finished ones are skipped, unfinished ones resumed."""
     from caiman.orchestrate.execute import check_backends, check_workdir
@@ -121,8 +129,19 @@ def sweep(
     check_backends(specs)
     check_reachable()
     check_workdir()
+    if copy_from is not None:
+        from caiman.orchestrate.copies import check_source
+
+        check_source(copy_from, specs[0].experiment)  # before anything is created
     # created here, from the catalog this command sees (--catalog too), with the YAML's description
     ensure_experiment(specs[0].experiment, State.catalog().experiment(experiment).description or "")
+    if copy_from is not None:
+        from caiman.orchestrate.copies import copy_finished_from
+
+        copied, specs = copy_finished_from(specs, copy_from)
+        typer.echo(f"{len(copied)} runs copied from {copy_from} (finished there under the same spec)")
+        if not specs:
+            return
     got: list[int] = []
 
     def on_term(signum, frame):

@@ -55,12 +55,14 @@ def run_tags(spec: RunSpec) -> dict[str, str]:
     return tags
 
 
-def find_run(experiment_id: str, spec_hash: str):
-    """The MLflow run of a spec hash in an experiment (the oldest, should a race have made two), or None."""
+def find_run(experiment_id: str, spec_hash: str, finished: bool = False):
+    """The MLflow run of a spec hash in an experiment (the oldest, should a race have made two; with
+    `finished`, the oldest FINISHED one), or None."""
     c = client()
+    status = " and attributes.status = 'FINISHED'" if finished else ""
     runs = retry_locked(c.search_runs)(
         [experiment_id],
-        filter_string=f"tags.`{HASH_TAG}` = '{spec_hash}'",
+        filter_string=f"tags.`{HASH_TAG}` = '{spec_hash}'{status}",
         order_by=["attributes.start_time ASC"],
     )
     return runs[0] if runs else None
@@ -177,3 +179,55 @@ class RunTracker(RunWriter):
     def set_tags(self, tags: dict[str, str]) -> None:
         for key, value in tags.items():
             retry_locked(self.client.set_tag)(self.run_id, key, value)
+
+
+COPIED_TAG = "caiman.copied_from"  # "<experiment>/<run id>" of the run a copy was made from
+
+
+def copy_finished_run(source_run_id: str, spec: RunSpec, experiment_id: str) -> str:
+    """A FINISHED copy of the FINISHED run `source_run_id` (another experiment's run of the same spec
+    hash) in `experiment_id`, as `spec` of that experiment: its tags (provenance of the training,
+    not of the copy) with this experiment's, every metric's full history, its artifacts, its
+    registered residual (residual methods) and its start/end times. Tagged COPIED_TAG; returns the
+    new run id. A copy cut off midway is left FAILED, so a later sweep trains or copies it again."""
+    from mlflow.entities import Metric
+
+    c = client()
+    source = retry_locked(c.get_run)(source_run_id)
+    if source.data.tags.get(HASH_TAG) != spec.hash or source.info.status != "FINISHED":
+        raise ValueError(f"run {source_run_id} is not a FINISHED run of spec {spec.hash}")
+    src_exp = retry_locked(c.get_experiment)(source.info.experiment_id).name
+    tags = {k: v for k, v in source.data.tags.items() if k != "mlflow.runName"}
+    tags.update({"caiman.experiment": spec.experiment, COPIED_TAG: f"{src_exp}/{source_run_id}"})
+    name = f"{spec.task.name}-{spec.variant}-s{spec.seed}"
+    created = retry_locked(c.create_run)(
+        experiment_id, run_name=name, tags=tags, start_time=source.info.start_time
+    )
+    tracker = RunTracker(spec, created.info.run_id)
+    try:
+        tracker._log_spec()
+        for key in sorted(source.data.metrics):
+            history = retry_locked(c.get_metric_history)(source_run_id, key)
+            rows = [Metric(m.key, m.value, m.timestamp, m.step) for m in history]
+            for i in range(0, len(rows), MAX_BATCH_METRICS):
+                retry_locked(c.log_batch)(tracker.run_id, metrics=rows[i : i + MAX_BATCH_METRICS])
+        with tempfile.TemporaryDirectory() as tmp:
+            for item in retry_locked(c.list_artifacts)(source_run_id):
+                if item.path == "spec.json":  # written above, naming this experiment
+                    continue
+                local = Path(retry_locked(c.download_artifacts)(source_run_id, item.path, tmp))
+                if local.is_dir():
+                    retry_locked(c.log_artifacts)(tracker.run_id, str(local), item.path)
+                else:
+                    retry_locked(c.log_artifact)(tracker.run_id, str(local))
+        if spec.method.dynamics == "residual" and any(
+            a.path == "dynamics" for a in retry_locked(c.list_artifacts)(source_run_id)
+        ):
+            from caiman.track.models import register_residual
+
+            register_residual(c, tracker.run_id, spec)
+        retry_locked(c.set_terminated)(tracker.run_id, "FINISHED", end_time=source.info.end_time)
+    except BaseException:
+        tracker.fail(f"copy from {tags[COPIED_TAG]} cut off")
+        raise
+    return tracker.run_id
