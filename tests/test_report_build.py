@@ -323,6 +323,7 @@ def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path,
         "train.ppo.schedule": "adaptive",
         "train.ppo.learning_rate": 1e-3,
         "train.policy.obs_normalization": True,
+        "task.arena": None,  # the wall tasks' arena the paper profile adopted from E10
     }
     # what `caiman report --from-export` is told to apply is what the export says its runs were made with
     assert read_manifest(committed / "histories.csv").overrides.items() <= legacy.items()
@@ -361,3 +362,34 @@ def test_the_rerun_reports_rebuild_from_their_exports(experiment: str, tmp_path,
         assert (tmp_path / "again" / name).read_bytes() == (committed / name).read_bytes(), name
     finished = pd.read_csv(committed / "histories.csv").query("status == 'FINISHED'")["hash"].nunique()
     assert res.finished == finished > 0
+
+
+_NO_ARENA = sorted((REPO / "reports" / "archive" / "rerun-no-arena").glob("*/histories.csv"))
+
+
+@pytest.mark.parametrize("histories", _NO_ARENA, ids=[p.parent.name for p in _NO_ARENA])
+def test_the_rerun_without_the_arena_rebuilds_with_its_override(
+    histories: Path, tmp_path, monkeypatch
+) -> None:
+    """The rerun's wall runs made before the paper profile adopted E10's arena keep their identity
+    under `task.arena: null`, the override their export.json records: rebuilt with it, the tables
+    come out byte-identical; without it no wall run matches (a new sweep trains them with the arena)."""
+    monkeypatch.delenv("CAIMAN_CATALOG", raising=False)
+    committed = histories.parent
+    manifest = read_manifest(histories)
+    assert manifest.overrides == {"task.arena": None}
+    res = build_report(
+        manifest.experiment,
+        None,
+        tmp_path / "again",
+        histories,
+        render_tasks=False,
+        overrides=manifest.overrides,
+    )
+    for name in ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv"):
+        assert (tmp_path / "again" / name).read_bytes() == (committed / name).read_bytes(), name
+    frame = pd.read_csv(histories).query("status == 'FINISHED'")
+    assert res.finished == frame["hash"].nunique() > 0
+    now = build_report(manifest.experiment, None, tmp_path / "now", histories, render_tasks=False)
+    walls = frame[frame["task"] != "single_object"]["hash"].nunique()
+    assert now.finished == res.finished - walls

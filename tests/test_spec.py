@@ -390,6 +390,43 @@ def test_a_profiles_defaults_sit_beneath_the_experiments_set_and_its_budget_abov
     assert {(r.train.num_envs, r.train.ppo.learning_rate) for r in over} == {(8, 1e-3)}
 
 
+def test_a_profiles_task_defaults_reach_that_tasks_runs_only_and_give_way_to_an_arms_set(
+    tmp_path: Path,
+) -> None:
+    """`task_defaults` (a design choice the profile adopts for some tasks: the wall tasks' arena)
+    applies to the named task's runs after `defaults`, beneath an experiment's or group's `set`; an
+    unknown task name is bad input naming the profile file and the field."""
+    (tmp_path / "profiles").mkdir()
+    (tmp_path / "experiments").mkdir()
+    (tmp_path / "profiles" / "mine.yaml").write_text(
+        "defaults: {train.ppo.learning_rate: 3.0e-4}\n"
+        "task_defaults:\n"
+        "  single_wall: {task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}, train.ppo.learning_rate: 1.0e-4}\n"
+    )
+    (tmp_path / "experiments" / "arms.yaml").write_text(
+        "seeds: [0]\n"
+        "groups:\n"
+        "  - {tasks: [single_object, single_wall], methods: [caiman], variant: plain}\n"
+        "  - {tasks: [single_wall], methods: [caiman], variant: open, set: {task.arena: null}}\n"
+    )
+    catalog = Catalog([tmp_path])
+    runs = {(r.task.name, r.variant): r for r in expand(catalog, "arms", "mine")}
+    wall = runs[("single_wall", "plain")]
+    assert wall.task.arena is not None and wall.task.arena.x == (-1.0, 6.5)
+    assert wall.train.ppo.learning_rate == 1e-4  # after the profile's defaults
+    free = runs[("single_object", "plain")]
+    assert free.task.arena is None and free.train.ppo.learning_rate == 3e-4
+    assert runs[("single_wall", "open")].task.arena is None  # the arm's set wins
+    plain = TaskSpec.model_validate(catalog.task("single_wall").model_dump())
+    assert runs[("single_wall", "open")].task == plain.model_copy(update={"arena": None})
+    (tmp_path / "profiles" / "mine.yaml").write_text("task_defaults: {single_wal: {task.arena: null}}\n")
+    with pytest.raises(SpecError) as err:
+        expand(Catalog([tmp_path]), "arms", "mine")
+    assert (
+        "mine.yaml" in str(err.value) and "task_defaults" in str(err.value) and "single_wal" in str(err.value)
+    )
+
+
 _DIAGNOSIS_EXPORTS = sorted((REPO / "reports" / "diagnosis").glob("*/histories.csv"))
 
 

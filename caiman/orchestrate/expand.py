@@ -70,23 +70,45 @@ def resolve_run(
 
 @dataclass(frozen=True)
 class ResolvedProfile:
-    """A profile's two layers (each the registry's entry, then the experiment's own entry of the same
-    name) and its merged seeds, iterations and description. A run applies `defaults`, then the
-    experiment's and its group's `set`, then `budget`, then --set."""
+    """A profile's layers (each the registry's entry, then the experiment's own entry of the same
+    name) and its merged seeds, iterations and description. A run applies `defaults`, then its
+    task's `task_defaults`, then the experiment's and its group's `set`, then `budget`, then --set."""
 
     defaults: list[Layer]
     budget: list[Layer]
     spec: ProfileSpec
+    task_defaults: list[tuple[str, dict[str, dict[str, Any]]]] = ()  # (source, task -> overrides)
 
-    def around(self, *inner: Layer) -> list[Layer]:
-        """The layers of a run whose own layers are `inner`, in order."""
-        return [*self.defaults, *inner, *self.budget]
+    def around(self, *inner: Layer, task: str | None = None) -> list[Layer]:
+        """The layers of a run of `task` whose own layers are `inner`, in order."""
+        per_task = [
+            Layer(f"{where}: task_defaults.{task}", sets[task])
+            for where, sets in self.task_defaults
+            if task in sets
+        ]
+        return [*self.defaults, *per_task, *inner, *self.budget]
+
+
+def _task_defaults(catalog: Catalog, spec: ProfileSpec, where: str) -> tuple[str, dict[str, dict[str, Any]]]:
+    """A profile's task_defaults with its source, every task name checked against the catalog."""
+    tasks = set(catalog.names("tasks"))
+    for name in spec.task_defaults:
+        if name not in tasks:
+            raise SpecError(
+                where, f"unknown task {name!r}; known: {', '.join(sorted(tasks))}", "task_defaults"
+            )
+    return where, spec.task_defaults
 
 
 def registry_profile(catalog: Catalog, name: str) -> ResolvedProfile:
     """The registry's profile `name` alone (an existing one)."""
     base, where = catalog.profile(name), catalog.source("profiles", name)
-    return ResolvedProfile([Layer(f"{where}: defaults", base.defaults)], [Layer(where, base.set)], base)
+    return ResolvedProfile(
+        [Layer(f"{where}: defaults", base.defaults)],
+        [Layer(where, base.set)],
+        base,
+        [_task_defaults(catalog, base, where)],
+    )
 
 
 def resolve_profile(catalog: Catalog, exp: ExperimentSpec, name: str, source: str) -> ResolvedProfile:
@@ -96,13 +118,16 @@ def resolve_profile(catalog: Catalog, exp: ExperimentSpec, name: str, source: st
         raise SpecError("--profile", f"unknown profile {name!r}; known: {', '.join(sorted(known))}")
     defaults: list[Layer] = []
     budget: list[Layer] = []
+    per_task: list[tuple[str, dict[str, dict[str, Any]]]] = []
     merged = ProfileSpec()
     if name in catalog.names("profiles"):
         registry = registry_profile(catalog, name)
         defaults, budget, merged = list(registry.defaults), list(registry.budget), registry.spec
+        per_task = list(registry.task_defaults)
     own = exp.profiles.get(name)
     if own is not None:
         defaults.append(Layer(f"{source}: profiles.{name}.defaults", own.defaults))
+        per_task.append(_task_defaults(catalog, own, f"{source}: profiles.{name}"))
         budget.append(Layer(source, own.set))
         merged = merged.model_copy(
             update={
@@ -111,7 +136,7 @@ def resolve_profile(catalog: Catalog, exp: ExperimentSpec, name: str, source: st
                 "description": own.description or merged.description,
             }
         )
-    return ResolvedProfile(defaults, budget, merged)
+    return ResolvedProfile(defaults, budget, merged, per_task)
 
 
 def expand(
@@ -130,11 +155,12 @@ def expand(
     seeds = prof.seeds if prof.seeds is not None else exp.seeds
     runs: list[RunSpec] = []
     for gi, group in enumerate(exp.groups):
-        layers = resolved.around(Layer(source, exp.set), Layer(f"{source}: groups[{gi}]", group.set))
-        if cli_sets:
-            layers.append(Layer("--set", cli_sets))
+        inner = (Layer(source, exp.set), Layer(f"{source}: groups[{gi}]", group.set))
         pin = _group_pin(catalog, group, profile, source, gi, cli_sets)
         for task in group.tasks:
+            layers = resolved.around(*inner, task=task)
+            if cli_sets:
+                layers.append(Layer("--set", cli_sets))
             iterations = task_iterations(prof, task, exp.iterations)
             for method in group.methods:
                 for seed in seeds:
@@ -294,7 +320,7 @@ def resolve_single(
         )
     resolved = registry_profile(catalog, profile)
     prof = resolved.spec
-    layers = resolved.around()
+    layers = resolved.around(task=task)
     if cli_sets:
         layers.append(Layer("--set", cli_sets))
     iterations = task_iterations(prof, task)

@@ -53,7 +53,7 @@ def transfer_specs(
     profile = profile or paper.default_profile
     resolved = resolve_profile(catalog, paper, profile, paper_source)
     prof = resolved.spec
-    layers = [*resolved.around(), *([Layer("--set", cli_sets)] if cli_sets else [])]
+    layers = [*resolved.around(task=target), *([Layer("--set", cli_sets)] if cli_sets else [])]
     seeds = seeds if seeds is not None else (prof.seeds if prof.seeds is not None else paper.seeds)
     iterations = task_iterations(prof, target, paper.iterations)
     gi, pin = next(

@@ -25,6 +25,11 @@ class ProfileSpec(Strict):
         description="dotted overrides applied before the experiment's and its groups' `set`: design "
         "choices the profile adopts, which an experiment or a diagnosis arm that sets the field keeps",
     )
+    task_defaults: dict[str, dict[str, Any]] = Field(
+        default_factory=dict,
+        description="per task name, dotted overrides applied to that task's runs right after `defaults` "
+        "(beneath the experiment's `set`): design choices the profile adopts for some tasks only",
+    )
     set: dict[str, Any] = Field(
         default_factory=dict,
         description="dotted overrides applied after the experiment's and its groups' `set` (the budget: "

@@ -15,7 +15,8 @@ iterations:
   single_wall: 1500
 # PPO as this rung ran it (rsl-rl's adaptive schedule from 1e-3, normalised inputs), pinned when the
 # paper profile adopted E2's fixed 3e-4 without normalisation, so its runs keep their identity.
-set: {train.action.bound: tanh, train.ppo.init_noise_std: 0.5, train.ppo.schedule: adaptive, train.ppo.learning_rate: 1.0e-3, train.policy.obs_normalization: true}
+# No arena unless an arm sets one, pinned when the paper profile adopted E10's arena for the wall tasks.
+set: {train.action.bound: tanh, train.ppo.init_noise_std: 0.5, train.ppo.schedule: adaptive, train.ppo.learning_rate: 1.0e-3, train.policy.obs_normalization: true, task.arena: null}
 groups:
   - tasks: [single_wall]
     methods: [caiman]

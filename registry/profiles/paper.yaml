@@ -10,11 +10,12 @@
 # (E2b's fixed-no-norm arm, reproduced bit for bit by E5), as did all 18 single_wall runs of the
 # first reproduction. That 1024 envs learn it on every seed is not shown, and E4c ran with E4's
 # arena (an object-out-of-bounds termination), which this profile does not adopt: at 128 envs it
-# changed neither target visits nor success (E4). Measured cost on the 2-core machine: 87-89 min per
+# changed neither target visits nor success (E4). Measured cost on the first 2-core machine: 87-89 min per
 # 1500-iteration run with two runs side by side, one thread each (E4c; ~3.5 s per iteration:
 # physics, CAI over K^2 sampled commands and PPO's 20 minibatch steps each grow with the env count);
 # multi_wall's 2000 iterations scale to ~116 min (not measured). The three experiments' 78 runs take
-# ~61 h on two lanes, so they run over several sessions in the order that tests the paper's claims
+# ~61 h on two lanes there (30-36 min per run and ~24 h on the faster 2-core machine of 2026-12-24),
+# so they run over several sessions in the order that tests the paper's claims
 # soonest (experiments/README.md). Kept as they are: the iteration counts (the figures' x-axes), the
 # physics (dt 0.01, 20 substeps per HL step) and the 800 eval episodes (success within +-3.5
 # points).
@@ -47,8 +48,9 @@
 # reproduction's (adaptive, 1e-3, normalised inputs).
 description: >-
   The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics with 1024 envs,
-  the smallest count at which CAIMAN learned single_wall (diagnosis E4c): ~87 min per 1500-iteration
-  run on one core, the three paper experiments in ~61 h on 2 cores (why: registry/profiles/paper.yaml).
+  the smallest count at which CAIMAN learned single_wall (diagnosis E4c): 30-36 min per 1500-iteration
+  run on one core of the 2-core machine of 2026-12-24 (87-89 min on the earlier one), the three paper
+  experiments in ~24 h there on 2 cores (why: registry/profiles/paper.yaml).
 set:
   train.num_envs: 1024
 # The design choices this profile adopts (the comments above): beneath an experiment's own `set`,
@@ -59,3 +61,21 @@ defaults:
   train.ppo.schedule: fixed
   train.ppo.learning_rate: 3.0e-4
   train.policy.obs_normalization: false
+# The wall tasks' arena (adopted 2026-12-24 from diagnosis rung E10, reports/diagnosis/README.md;
+# the paper does not state one): the object must stay in an axis-aligned box round the task, and
+# leaving it ends the episode as a failure (no bootstrap). At 1024 envs without it CAIMAN and
+# CAI-kinematic ran the box 5-18 m away and never succeeded on single_wall (0.000 on all six runs);
+# E10's rule (written before its runs): adopted if the arena lifts the mean final success by more
+# than 0.1 for two of the three methods the wall claims name and lowers none by more than 0.1.
+# single_wall keeps the arena E10 and E4c ran (E4's); multi_wall's and the random-target task's come
+# from `caiman probe arena TASK` (the scripted pusher's object path and the target, 128 episodes of
+# seed 0, with 1.3 m to spare on every side, symmetric about y = 0, rounded out to 0.5 m). That probe
+# reads single_wall's path as x [1.30, 4.58], y [-2.01, 0.30] m: E4's arena, drawn from an earlier
+# pusher whose path stayed within |y| <= 1.7 m, holds it with 0.99 m to spare in y.
+task_defaults:
+  single_wall:
+    task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}
+  multi_wall:
+    task.arena: {x: [0.0, 7.0], y: [-3.5, 3.5]}
+  single_wall_random_target:
+    task.arena: {x: [0.0, 6.5], y: [-3.5, 3.5]}
