@@ -9,9 +9,9 @@
 # wall success of any run here; at 128 envs under this design CAIMAN ends at 0.000 on every seed
 # (E2b's fixed-no-norm arm, reproduced bit for bit by E5), as did all 18 single_wall runs of the
 # first reproduction. That 1024 envs learn it on every seed is not shown, and E4c ran with E4's
-# arena (an object-out-of-bounds termination), which this profile does not adopt: at 128 envs it
-# changed neither target visits nor success (E4). Measured cost on the first 2-core machine: 87-89 min per
-# 1500-iteration run with two runs side by side, one thread each (E4c; ~3.5 s per iteration:
+# arena (an object-out-of-bounds termination), which this profile adopted later for the wall
+# tasks (E10, below; at 128 envs E4 had found it changed neither target visits nor success).
+# Measured cost on the first 2-core machine: 87-89 min per 1500-iteration run with two runs side by side, one thread each (E4c; ~3.5 s per iteration:
 # physics, CAI over K^2 sampled commands and PPO's 20 minibatch steps each grow with the env count);
 # multi_wall's 2000 iterations scale to ~116 min (not measured). The three experiments' 78 runs take
 # ~61 h on two lanes there (30-36 min per run and ~24 h on the faster 2-core machine of 2026-12-24),
