@@ -26,9 +26,9 @@ _ACTION = (
 # the overrides each committed export records (export.json): the physics, action handling, env count and PPO
 # of its time
 LEGACY = {
-    "paper-fig4": f"{_FRICTION} {_ACTION}",
+    "paper-fig4": f"--set task.arena=null {_FRICTION} {_ACTION}",
     "paper-cart": f"{_FRICTION} --set task.object.rolling_friction=0.03 {_ACTION}",
-    "paper-transfer": f"{_FRICTION} {_ACTION}",
+    "paper-transfer": f"--set task.arena=null {_FRICTION} {_ACTION}",
 }
 
 

@@ -172,6 +172,9 @@ def test_the_paper_gpu_profile_is_the_paper_budget_at_4096_envs_on_cuda(catalog:
         }
     )
     assert same == paper.train and gpu.task == paper.task and gpu.method == paper.method
+    for task in ("multi_wall", "single_wall_random_target", "single_object"):  # the arena too (E10)
+        a, b = (resolve_single(catalog, task, "caiman", 0, p) for p in ("paper-gpu", "paper"))
+        assert a.task == b.task
 
 
 def test_a_paper_gpu_sweep_without_a_gpu_is_one_line_and_no_run(cli, store: Path) -> None:

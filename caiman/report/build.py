@@ -17,7 +17,7 @@ from caiman.errors import SpecError
 from caiman.report.data import FINISHED, MISSING, Collected, collect, exported_only, from_store
 from caiman.report.export import read_histories, write_histories
 from caiman.report.figures import cai_contact_figure, save, success_figure
-from caiman.report.manifest import MANIFEST_FILE, Manifest, read_manifest, set_args, write_manifest
+from caiman.report.manifest import MANIFEST_FILE, Manifest, read_manifest, set_args, set_words, write_manifest
 from caiman.report.sources import HISTORIES_FILE, ReportSource, choose_source
 from caiman.report.stats import BOOTSTRAP_REPS, mean_curves, summarise
 from caiman.report.style import PAPER_EXPERIMENTS, reference_variant, styles, task_title
@@ -316,9 +316,7 @@ def default_command(
     args = ["caiman", "report", experiment, "--profile", profile, "--out", _shown(out)]
     if not from_store(source):
         args += ["--from-export", _shown(Path(source))]
-    for key, value in (overrides or {}).items():
-        args += ["--set", f"{key}={value}"]
-    return shlex.join(args)
+    return shlex.join(args + set_words(overrides or {}))
 
 
 def _shown(path: Path) -> str:

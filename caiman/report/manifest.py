@@ -53,6 +53,15 @@ def read_manifest(histories: Path) -> Manifest | None:
     return Manifest(data["experiment"], data.get("profile"), dict(overrides or {}))
 
 
+def set_words(overrides: dict[str, Any]) -> list[str]:
+    """The overrides as `--set`, `k=v` words of a command line; None is written `null`, which --set
+    reads back as None."""
+    words: list[str] = []
+    for key, value in overrides.items():
+        words += ["--set", f"{key}={'null' if value is None else value}"]
+    return words
+
+
 def set_args(overrides: dict[str, Any]) -> str:
-    """The overrides as the `--set k=v` words of a command line (empty when there are none)."""
-    return " ".join(f"--set {key}={value}" for key, value in overrides.items())
+    """The overrides as the `--set k=v` words of a command line, one string (empty when there are none)."""
+    return " ".join(set_words(overrides))

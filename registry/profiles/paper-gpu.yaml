@@ -30,3 +30,11 @@ defaults:
   train.ppo.schedule: fixed
   train.ppo.learning_rate: 3.0e-4
   train.policy.obs_normalization: false
+# the wall tasks' arena, as `paper` adopted it (diagnosis E10; the reasons: registry/profiles/paper.yaml)
+task_defaults:
+  single_wall:
+    task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}
+  multi_wall:
+    task.arena: {x: [0.0, 7.0], y: [-3.5, 3.5]}
+  single_wall_random_target:
+    task.arena: {x: [0.0, 6.5], y: [-3.5, 3.5]}
