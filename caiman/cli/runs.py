@@ -130,15 +130,13 @@ def sweep(
     check_reachable()
     check_workdir()
     if copy_from is not None:
-        from caiman.orchestrate.copies import check_source
+        from caiman.orchestrate.copies import check_source, copy_finished_from
 
-        check_source(copy_from, specs[0].experiment)  # before anything is created
+        other_id = check_source(copy_from, specs[0].experiment)  # before anything is created
     # created here, from the catalog this command sees (--catalog too), with the YAML's description
-    ensure_experiment(specs[0].experiment, State.catalog().experiment(experiment).description or "")
+    exp_id = ensure_experiment(specs[0].experiment, State.catalog().experiment(experiment).description or "")
     if copy_from is not None:
-        from caiman.orchestrate.copies import copy_finished_from
-
-        copied, specs = copy_finished_from(specs, copy_from)
+        copied, specs = copy_finished_from(specs, other_id, exp_id)
         typer.echo(f"{len(copied)} runs copied from {copy_from} (finished there under the same spec)")
         if not specs:
             return

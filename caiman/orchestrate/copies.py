@@ -25,22 +25,20 @@ def check_source(other: str, experiment: str) -> str:
     return found.experiment_id
 
 
-def copy_finished_from(specs: list[RunSpec], other: str) -> tuple[list[RunSpec], list[RunSpec]]:
-    """(copied, left): the specs without a run in their own experiment that `other` (an experiment
-    of the store) holds FINISHED are copied in; `left` is every other spec, in order (a run
-    started here is resumed, never replaced by a copy). An `other` the store does not have is a
-    SpecError naming --copy-from."""
+def copy_finished_from(
+    specs: list[RunSpec], other_id: str, experiment_id: str
+) -> tuple[list[RunSpec], list[RunSpec]]:
+    """(copied, left): the specs without a run in their experiment (`experiment_id`) that the
+    experiment `other_id` (check_source's) holds FINISHED are copied in; `left` is every other spec,
+    in order (a run started here is resumed, never replaced by a copy)."""
     from caiman.track.run import copy_finished_run, find_run
-    from caiman.track.store import ensure_experiment
 
-    other_id = check_source(other, specs[0].experiment) if specs else None
     copied: list[RunSpec] = []
     left: list[RunSpec] = []
     for spec in specs:
-        exp_id = ensure_experiment(spec.experiment)
         source = find_run(other_id, spec.hash, finished=True)
-        if source is not None and find_run(exp_id, spec.hash) is None:
-            copy_finished_run(source.info.run_id, spec, exp_id)
+        if source is not None and find_run(experiment_id, spec.hash) is None:
+            copy_finished_run(source.info.run_id, spec, experiment_id)
             copied.append(spec)
         else:
             left.append(spec)

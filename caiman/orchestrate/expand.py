@@ -77,7 +77,7 @@ class ResolvedProfile:
     defaults: list[Layer]
     budget: list[Layer]
     spec: ProfileSpec
-    task_defaults: list[tuple[str, dict[str, dict[str, Any]]]] = ()  # (source, task -> overrides)
+    task_defaults: tuple[tuple[str, dict[str, dict[str, Any]]], ...] = ()  # (source, task -> overrides)
 
     def around(self, *inner: Layer, task: str | None = None) -> list[Layer]:
         """The layers of a run of `task` whose own layers are `inner`, in order."""
@@ -107,7 +107,7 @@ def registry_profile(catalog: Catalog, name: str) -> ResolvedProfile:
         [Layer(f"{where}: defaults", base.defaults)],
         [Layer(where, base.set)],
         base,
-        [_task_defaults(catalog, base, where)],
+        (_task_defaults(catalog, base, where),),
     )
 
 
@@ -136,7 +136,7 @@ def resolve_profile(catalog: Catalog, exp: ExperimentSpec, name: str, source: st
                 "description": own.description or merged.description,
             }
         )
-    return ResolvedProfile(defaults, budget, merged, per_task)
+    return ResolvedProfile(defaults, budget, merged, tuple(per_task))
 
 
 def expand(

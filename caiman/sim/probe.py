@@ -35,6 +35,7 @@ from tensordict import TensorDict
 
 from caiman.sim.env import PushEnv
 from caiman.sim.layout import POLICY
+from caiman.sim.scene import target_points
 from caiman.sim.scripted import ScriptedPusher
 from caiman.spec import TaskSpec
 
@@ -253,13 +254,6 @@ class ArenaProbe:
         return f"task.arena={{x: [{self.arena_x[0]:g}, {self.arena_x[1]:g}], y: [{self.arena_y[0]:g}, {self.arena_y[1]:g}]}}"
 
 
-def _target_corners(task: TaskSpec) -> np.ndarray:
-    t = task.target
-    if t.kind == "area":
-        return np.array([(x, y) for x in t.x for y in t.y], dtype=float)
-    return np.array([t.xy], dtype=float)
-
-
 def probe_arena(
     task: TaskSpec, spare: float = 1.3, episodes: int = 128, seed: int = 0, nthread: int | None = None
 ) -> ArenaProbe:
@@ -270,7 +264,7 @@ def probe_arena(
     n = min(episodes, 256)
     env = PushEnv(task.model_copy(update={"arena": None}), n, seed, nthread=nthread)
     policy = ScriptedPusher(task)
-    points = [_target_corners(task), env.object_pose()[:, :2].copy()]
+    points = [np.array(target_points(task), dtype=float), env.object_pose()[:, :2].copy()]
     done_count = 0
     obs = env.get_observations()
     with torch.inference_mode():

@@ -279,16 +279,21 @@ def _target_area(task: TaskSpec) -> str:
     )
 
 
+def target_points(task: TaskSpec) -> list[tuple[float, float]]:
+    """Points whose bounding box holds every target the task can draw: the fixed target, or two
+    opposite corners of the target area."""
+    if task.target.kind == "fixed":
+        return [tuple(task.target.xy)]
+    return [(task.target.x[0], task.target.y[0]), (task.target.x[1], task.target.y[1])]
+
+
 def scene_bounds(task: TaskSpec, margin: float = 0.6) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) corners in the plane of the start ranges' centres, the walls and the target (area)."""
     pts = [
         (np.mean(task.robot_init.x), np.mean(task.robot_init.y)),
         (np.mean(task.object_init.x), np.mean(task.object_init.y)),
     ]
-    if task.target.kind == "fixed":
-        pts.append(task.target.xy)
-    else:
-        pts += [(task.target.x[0], task.target.y[0]), (task.target.x[1], task.target.y[1])]
+    pts += target_points(task)
     for w in task.walls:
         dx, dy = 0.5 * w.length * math.cos(w.yaw), 0.5 * w.length * math.sin(w.yaw)
         pts += [(w.x - dx, w.y - dy), (w.x + dx, w.y + dy)]

@@ -55,6 +55,11 @@ def run_tags(spec: RunSpec) -> dict[str, str]:
     return tags
 
 
+def mlflow_run_name(spec: RunSpec) -> str:
+    """The MLflow run name of a spec's run (task-variant-s<seed>)."""
+    return f"{spec.task.name}-{spec.variant}-s{spec.seed}"
+
+
 def find_run(experiment_id: str, spec_hash: str, finished: bool = False):
     """The MLflow run of a spec hash in an experiment (the oldest, should a race have made two; with
     `finished`, the oldest FINISHED one), or None."""
@@ -132,8 +137,7 @@ class RunTracker(RunWriter):
         if existing is not None:
             retry_locked(c.update_run)(existing.info.run_id, status="RUNNING")
             return cls(spec, existing.info.run_id)
-        name = f"{spec.task.name}-{spec.variant}-s{spec.seed}"
-        created = retry_locked(c.create_run)(exp_id, run_name=name, tags=run_tags(spec))
+        created = retry_locked(c.create_run)(exp_id, run_name=mlflow_run_name(spec), tags=run_tags(spec))
         tracker = cls(spec, created.info.run_id)
         tracker._log_spec()
         return tracker
@@ -199,9 +203,8 @@ def copy_finished_run(source_run_id: str, spec: RunSpec, experiment_id: str) -> 
     src_exp = retry_locked(c.get_experiment)(source.info.experiment_id).name
     tags = {k: v for k, v in source.data.tags.items() if k != "mlflow.runName"}
     tags.update({"caiman.experiment": spec.experiment, COPIED_TAG: f"{src_exp}/{source_run_id}"})
-    name = f"{spec.task.name}-{spec.variant}-s{spec.seed}"
     created = retry_locked(c.create_run)(
-        experiment_id, run_name=name, tags=tags, start_time=source.info.start_time
+        experiment_id, run_name=mlflow_run_name(spec), tags=tags, start_time=source.info.start_time
     )
     tracker = RunTracker(spec, created.info.run_id)
     try:
@@ -211,8 +214,9 @@ def copy_finished_run(source_run_id: str, spec: RunSpec, experiment_id: str) -> 
             rows = [Metric(m.key, m.value, m.timestamp, m.step) for m in history]
             for i in range(0, len(rows), MAX_BATCH_METRICS):
                 retry_locked(c.log_batch)(tracker.run_id, metrics=rows[i : i + MAX_BATCH_METRICS])
+        items = retry_locked(c.list_artifacts)(source_run_id)
         with tempfile.TemporaryDirectory() as tmp:
-            for item in retry_locked(c.list_artifacts)(source_run_id):
+            for item in items:
                 if item.path == "spec.json":  # written above, naming this experiment
                     continue
                 local = Path(retry_locked(c.download_artifacts)(source_run_id, item.path, tmp))
@@ -220,9 +224,7 @@ def copy_finished_run(source_run_id: str, spec: RunSpec, experiment_id: str) -> 
                     retry_locked(c.log_artifacts)(tracker.run_id, str(local), item.path)
                 else:
                     retry_locked(c.log_artifact)(tracker.run_id, str(local))
-        if spec.method.dynamics == "residual" and any(
-            a.path == "dynamics" for a in retry_locked(c.list_artifacts)(source_run_id)
-        ):
+        if spec.method.dynamics == "residual" and any(a.path == "dynamics" for a in items):
             from caiman.track.models import register_residual
 
             register_residual(c, tracker.run_id, spec)
