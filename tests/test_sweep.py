@@ -127,9 +127,12 @@ def test_parallel_sweep_records_every_run(store) -> None:
         assert {"spec.json", "checkpoints/checkpoint.pt", "policy/policy.pt"} <= artifacts
         dynamics = {a.path for a in c.list_artifacts(row.run_id, "dynamics")}
         assert dynamics == ({"dynamics/model.pt"} if spec.method.name == "caiman" else set())
-    # the two workers really ran side by side
-    spans = sorted(zip(runs.start_time, runs.end_time, strict=True))
-    assert any(b_start < a_end for (_, a_end), (b_start, _) in zip(spans, spans[1:], strict=False))
+    # the driver had two runs in flight at once: two RUNNING lines before the first FINISHED one (the
+    # runs' MLflow times are not used: on a loaded machine one worker's imports can outlast the other's
+    # whole smoke run, so their overlap in time says nothing about the scheduler)
+    changes = [ln.rsplit(" at ", 1)[0].split()[-1] for ln in store.first.out.splitlines() if " at " in ln]
+    changes = [c for c in changes if c in ("RUNNING", "FINISHED")]
+    assert changes.index("FINISHED") >= 2 and changes[:2] == ["RUNNING", "RUNNING"], changes
 
 
 def test_off_a_terminal_each_status_change_is_one_line(store) -> None:
