@@ -1,4 +1,4 @@
-"""The spec schema as tables (`caiman schema task|method|train|experiment`), generated from the
+"""The spec schema as tables (`caiman schema task|method|train|profile|experiment`), generated from the
 pydantic models so that the documentation cannot drift from what the loader accepts."""
 
 from __future__ import annotations
@@ -12,12 +12,13 @@ from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
-from caiman.spec import ExperimentSpec, MethodSpec, TaskSpec, TrainSpec
+from caiman.spec import ExperimentSpec, MethodSpec, ProfileSpec, TaskSpec, TrainSpec
 
 SCHEMAS: dict[str, type[BaseModel]] = {
     "task": TaskSpec,
     "method": MethodSpec,
     "train": TrainSpec,
+    "profile": ProfileSpec,
     "experiment": ExperimentSpec,
 }
 
@@ -147,7 +148,8 @@ def rows(model: type[BaseModel], prefix: str = "") -> list[FieldDoc]:
 
 
 def _doc_line(model: type[BaseModel]) -> str:
-    return (model.__doc__ or "").strip().splitlines()[0]
+    """The docstring's first paragraph on one line."""
+    return " ".join(line.strip() for line in (model.__doc__ or "").strip().split("\n\n")[0].splitlines())
 
 
 def markdown(name: str) -> str:

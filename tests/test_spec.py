@@ -427,6 +427,77 @@ def test_a_profiles_task_defaults_reach_that_tasks_runs_only_and_give_way_to_an_
     )
 
 
+def test_a_profile_that_extends_another_starts_from_its_layers_and_wins_over_them(tmp_path: Path) -> None:
+    """`extends: base`: the base's defaults, task_defaults, set, seeds and iterations apply first and
+    the profile's own entries over them, in a registry profile and in an experiment's entry of
+    another name; a profile its registry namesake already bases is refused `extends`."""
+    (tmp_path / "profiles").mkdir()
+    (tmp_path / "experiments").mkdir()
+    (tmp_path / "profiles" / "base.yaml").write_text(
+        "description: the base\n"
+        "seeds: [3]\n"
+        "iterations: {single_object: 7, single_wall: 9}\n"
+        "defaults: {train.ppo.learning_rate: 3.0e-4, train.ppo.init_noise_std: 0.5}\n"
+        "task_defaults: {single_wall: {task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}}}\n"
+        "set: {train.num_envs: 64, train.eval_num_envs: 16}\n"
+    )
+    (tmp_path / "profiles" / "child.yaml").write_text(
+        "extends: base\ndefaults: {train.ppo.learning_rate: 1.0e-4}\nset: {train.num_envs: 32}\n"
+    )
+    (tmp_path / "experiments" / "arms.yaml").write_text(
+        "seeds: [0]\n"
+        "groups: [{tasks: [single_object, single_wall], methods: [caiman]}]\n"
+        "profiles:\n"
+        "  mine: {extends: child, seeds: [5], set: {train.eval_num_envs: 8}}\n"
+    )
+    catalog = Catalog([tmp_path])
+    for profile, seeds, envs, eval_envs in (("child", [3], 32, 16), ("mine", [5], 32, 8)):
+        runs = {r.task.name: r for r in expand(catalog, "arms", profile)}
+        assert sorted({r.seed for r in runs.values()}) == seeds, profile
+        wall, free = runs["single_wall"], runs["single_object"]
+        assert (wall.train.iterations, free.train.iterations) == (9, 7)
+        assert wall.task.arena is not None and wall.task.arena.x == (-1.0, 6.5) and free.task.arena is None
+        for run in runs.values():
+            ppo = run.train.ppo
+            assert (ppo.learning_rate, ppo.init_noise_std) == (1e-4, 0.5), profile  # the child's default wins
+            assert (run.train.num_envs, run.train.eval_num_envs) == (envs, eval_envs), profile
+    # a child with nothing of its own resolves to its base's runs but for the profile's name
+    (tmp_path / "profiles" / "child.yaml").write_text("extends: base\n")
+    same = Catalog([tmp_path])
+    child, base = (expand(same, "arms", p) for p in ("child", "base"))
+    assert {r.profile for r in child} == {"child"}
+    assert [r.model_dump(exclude={"profile"}) for r in child] == [
+        r.model_dump(exclude={"profile"}) for r in base
+    ]
+
+
+@pytest.mark.parametrize(
+    ("child", "experiment_profiles", "expected"),
+    [
+        ("extends: huge\n", "", ["child.yaml", "extends", "unknown profile 'huge'", "known: base, child"]),
+        ("extends: child\n", "", ["child.yaml", "extends", "circle: child -> child"]),
+        ("", "  base: {extends: child}\n", ["arms.yaml", "profiles.base.extends", "already builds on"]),
+        ("", "  mine: {extends: huge}\n", ["arms.yaml", "profiles.mine.extends", "unknown profile 'huge'"]),
+    ],
+)
+def test_a_bad_extends_is_one_error_naming_the_file_and_the_field(
+    tmp_path: Path, child: str, experiment_profiles: str, expected: list[str]
+) -> None:
+    (tmp_path / "profiles").mkdir()
+    (tmp_path / "experiments").mkdir()
+    (tmp_path / "profiles" / "base.yaml").write_text("set: {train.num_envs: 64}\n")
+    (tmp_path / "profiles" / "child.yaml").write_text(child or "extends: base\n")
+    (tmp_path / "experiments" / "arms.yaml").write_text(
+        "seeds: [0]\ngroups: [{tasks: [single_object], methods: [caiman]}]\n"
+        + (f"profiles:\n{experiment_profiles}" if experiment_profiles else "")
+    )
+    profile = "child" if child else experiment_profiles.split(":")[0].strip()
+    with pytest.raises(SpecError) as err:
+        expand(Catalog([tmp_path]), "arms", profile)
+    for part in expected:
+        assert part in str(err.value), (part, str(err.value))
+
+
 _DIAGNOSIS_EXPORTS = sorted((REPO / "reports" / "diagnosis").glob("*/histories.csv"))
 
 

@@ -54,11 +54,11 @@ def show(
 
 def schema(
     name: Annotated[
-        str | None, typer.Argument(help="task, method, train or experiment (default: all four)")
+        str | None, typer.Argument(help="task, method, train, profile or experiment (default: all five)")
     ] = None,
     markdown: Annotated[bool, typer.Option("--markdown", help="markdown tables (docs/schema.md)")] = False,
 ) -> None:
-    """Every field a task, method, training or experiment YAML may hold: type, default, bounds,
+    """Every field a task, method, training, profile or experiment YAML may hold: type, default, bounds,
     meaning and unit, generated from the spec models."""
     from caiman import schema as spec_schema
 

@@ -100,43 +100,74 @@ def _task_defaults(catalog: Catalog, spec: ProfileSpec, where: str) -> tuple[str
     return where, spec.task_defaults
 
 
-def registry_profile(catalog: Catalog, name: str) -> ResolvedProfile:
-    """The registry's profile `name` alone (an existing one)."""
+def registry_profile(catalog: Catalog, name: str, _chain: tuple[str, ...] = ()) -> ResolvedProfile:
+    """The registry's profile `name` (an existing one), on top of the profile it `extends`, if any."""
     base, where = catalog.profile(name), catalog.source("profiles", name)
-    return ResolvedProfile(
+    own = ResolvedProfile(
         [Layer(f"{where}: defaults", base.defaults)],
         [Layer(where, base.set)],
         base,
         (_task_defaults(catalog, base, where),),
     )
+    if base.extends is None:
+        return own
+    return _extend(catalog, base.extends, own, where, "extends", (*_chain, name))
+
+
+def _extend(
+    catalog: Catalog, parent: str, child: ResolvedProfile, where: str, field: str, chain: tuple[str, ...]
+) -> ResolvedProfile:
+    """`child`'s layers on top of the registry profile `parent`'s: each of the child's entries wins."""
+    known = catalog.names("profiles")
+    if parent not in known:
+        raise SpecError(where, f"unknown profile {parent!r}; known: {', '.join(known)}", field)
+    if parent in chain:
+        raise SpecError(where, f"profiles extend in a circle: {' -> '.join((*chain, parent))}", field)
+    base = registry_profile(catalog, parent, chain)
+    own = child.spec
+    merged = base.spec.model_copy(
+        update={
+            "seeds": own.seeds if own.seeds is not None else base.spec.seeds,
+            "iterations": own.iterations if own.iterations is not None else base.spec.iterations,
+            "description": own.description or base.spec.description,
+        }
+    )
+    return ResolvedProfile(
+        [*base.defaults, *child.defaults],
+        [*base.budget, *child.budget],
+        merged,
+        (*base.task_defaults, *child.task_defaults),
+    )
 
 
 def resolve_profile(catalog: Catalog, exp: ExperimentSpec, name: str, source: str) -> ResolvedProfile:
-    """The registry's profile merged with the experiment's own entry of the same name."""
+    """The registry's profile merged with the experiment's own entry of the same name; an entry with
+    no registry profile of that name may `extend` one."""
     known = set(catalog.names("profiles")) | set(exp.profiles)
     if name not in known:
         raise SpecError("--profile", f"unknown profile {name!r}; known: {', '.join(sorted(known))}")
-    defaults: list[Layer] = []
-    budget: list[Layer] = []
-    per_task: list[tuple[str, dict[str, dict[str, Any]]]] = []
-    merged = ProfileSpec()
-    if name in catalog.names("profiles"):
-        registry = registry_profile(catalog, name)
-        defaults, budget, merged = list(registry.defaults), list(registry.budget), registry.spec
-        per_task = list(registry.task_defaults)
     own = exp.profiles.get(name)
-    if own is not None:
-        defaults.append(Layer(f"{source}: profiles.{name}.defaults", own.defaults))
-        per_task.append(_task_defaults(catalog, own, f"{source}: profiles.{name}"))
-        budget.append(Layer(source, own.set))
-        merged = merged.model_copy(
-            update={
-                "seeds": own.seeds if own.seeds is not None else merged.seeds,
-                "iterations": own.iterations if own.iterations is not None else merged.iterations,
-                "description": own.description or merged.description,
-            }
-        )
-    return ResolvedProfile(defaults, budget, merged, tuple(per_task))
+    where = f"{source}: profiles.{name}"
+    if own is None:
+        return registry_profile(catalog, name)
+    entry = ResolvedProfile(
+        [Layer(f"{where}.defaults", own.defaults)],
+        [Layer(source, own.set)],
+        own,
+        (_task_defaults(catalog, own, where),),
+    )
+    if name in catalog.names("profiles"):
+        if own.extends is not None:
+            raise SpecError(
+                source,
+                f"this entry already builds on the registry's profile {name!r}; "
+                "extends is for a profile of another name",
+                f"profiles.{name}.extends",
+            )
+        return _extend(catalog, name, entry, source, f"profiles.{name}", ())
+    if own.extends is not None:
+        return _extend(catalog, own.extends, entry, source, f"profiles.{name}.extends", ())
+    return entry
 
 
 def expand(

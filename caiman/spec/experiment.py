@@ -15,7 +15,12 @@ class ProfileSpec(Strict):
     """A named budget applied on top of an experiment (paper, smoke, ...), and the design choices it
     adopts beneath the experiment's own."""
 
-    description: str = ""
+    description: str = Field(default="", description="one line for `caiman list`")
+    extends: str | None = Field(
+        default=None,
+        description="a registry profile this one starts from: its seeds, iterations, defaults, "
+        "task_defaults and set apply first, this profile's own entries over them",
+    )
     seeds: list[int] | None = Field(default=None, description="replaces the experiment's seeds")
     iterations: int | dict[str, PositiveInt] | None = Field(
         default=None, description="iterations for every task, or per task name (-)"

@@ -11,9 +11,11 @@
 # a GPU yet (no GPU where it was written): the CPU device runs the same code and is parity-tested
 # against the C backend (tests/test_warp_parity.py, tests/test_warp_training.py, tests/test_warp_go2.py).
 #
-# The HL action handling and PPO settings are the `paper` profile's (mean bounded by L*tanh, initial
-# std 0.5, a fixed learning rate of 3e-4, no observation normalisation; adopted from diagnosis rungs
-# E1-E1c and E2/E2c, the reasons in registry/profiles/paper.yaml).
+# Everything else is the `paper` profile's (`extends: paper`): its iterations, its adopted design
+# choices (`defaults`: the HL mean bounded by L*tanh with initial std 0.5, a fixed PPO learning rate
+# of 3e-4, no observation normalisation; `task_defaults`: the wall tasks' arenas) and its `set`,
+# whose num_envs this profile's own `set` replaces. The reasons: registry/profiles/paper.yaml.
+extends: paper
 description: >-
   The paper's iterations, evaluation and physics with 4096 envs on MuJoCo Warp on a CUDA GPU (needs
   the warp extra and a GPU; why: registry/profiles/paper-gpu.yaml).
@@ -22,19 +24,3 @@ set:
   train.eval_num_envs: 800
   train.backend: warp
   train.device: cuda
-# The design choices this profile adopts (the comments above): beneath an experiment's own `set`,
-# so a diagnosis arm that sets one of these fields keeps its value.
-defaults:
-  train.action.bound: tanh
-  train.ppo.init_noise_std: 0.5
-  train.ppo.schedule: fixed
-  train.ppo.learning_rate: 3.0e-4
-  train.policy.obs_normalization: false
-# the wall tasks' arena, as `paper` adopted it (diagnosis E10; the reasons: registry/profiles/paper.yaml)
-task_defaults:
-  single_wall:
-    task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}
-  multi_wall:
-    task.arena: {x: [0.0, 7.0], y: [-3.5, 3.5]}
-  single_wall_random_target:
-    task.arena: {x: [0.0, 6.5], y: [-3.5, 3.5]}
