@@ -12,10 +12,17 @@ from __future__ import annotations
 import json
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from caiman.report.build import TRACE_FILE
+
+if TYPE_CHECKING:
+    import torch
+
+    from caiman.learn.dynamics import DynamicsModel
+    from caiman.spec import RunSpec
 
 TASK = "single_object"
 FRAMES = 8  # frames in the strip above the plot
@@ -34,32 +41,35 @@ def find_caiman_run(experiment: str, task: str = TASK) -> str | None:
     return str(ok.sort_values(["seed", "start_time"]).iloc[0].run_id)
 
 
-def record_cai_trace(run_id: str, out: Path, seed: int = 0) -> Path:
-    """Write out/cai_contact_trace.npz from the run's artifacts; returns its path."""
+def run_artifacts(run_id: str, folder: str | Path) -> tuple[RunSpec, torch.jit.ScriptModule, DynamicsModel]:
+    """A CAIMAN-family run's resolved spec, final HL policy and final dynamics model, downloaded into
+    `folder` from the store."""
     import mlflow
     import torch
 
     from caiman.learn.dynamics import load_model
-    from caiman.learn.influence import CAIEstimator
-    from caiman.orchestrate.lowlevel_policy import lowlevel_policy_for
-    from caiman.sim.render import render_rollout
     from caiman.spec import RunSpec
     from caiman.track.store import tracking_uri
 
     uri = tracking_uri()
+
+    def fetch(path: str) -> str:
+        return mlflow.artifacts.download_artifacts(
+            run_id=run_id, artifact_path=path, dst_path=str(folder), tracking_uri=uri
+        )
+
+    spec = RunSpec.model_validate(json.loads(Path(fetch("spec.json")).read_text()))
+    return spec, torch.jit.load(fetch("policy/policy.pt")), load_model(fetch("dynamics/model.pt"))
+
+
+def record_cai_trace(run_id: str, out: Path, seed: int = 0) -> Path:
+    """Write out/cai_contact_trace.npz from the run's artifacts; returns its path."""
+    from caiman.learn.influence import CAIEstimator
+    from caiman.orchestrate.lowlevel_policy import lowlevel_policy_for
+    from caiman.sim.render import render_rollout
+
     with tempfile.TemporaryDirectory() as tmp:
-        spec_path = mlflow.artifacts.download_artifacts(
-            run_id=run_id, artifact_path="spec.json", dst_path=tmp, tracking_uri=uri
-        )
-        spec = RunSpec.model_validate(json.loads(Path(spec_path).read_text()))
-        policy_path = mlflow.artifacts.download_artifacts(
-            run_id=run_id, artifact_path="policy/policy.pt", dst_path=tmp, tracking_uri=uri
-        )
-        model_path = mlflow.artifacts.download_artifacts(
-            run_id=run_id, artifact_path="dynamics/model.pt", dst_path=tmp, tracking_uri=uri
-        )
-        policy = torch.jit.load(policy_path)
-        model = load_model(model_path)
+        spec, policy, model = run_artifacts(run_id, tmp)
         m = spec.method
         cai = CAIEstimator(model, K=m.K, deviation=m.action_deviation, sigma=m.sigma, seed=seed)
         values: list[float] = []
