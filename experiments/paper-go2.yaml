@@ -9,7 +9,9 @@
 # steps at 0.12x the planar base's rate (`caiman bench robot --num-envs 128`: 761 / 719 HL steps/s
 # against 6126 / 5875, two runs beside two trainings on the 2-core machine), and the evaluations
 # (800 episodes of 100 HL steps every 100 iterations) step the env too, so a run costs ~1.3 h on one
-# core (estimated from those rates; the planar run ~15 min).
+# core (estimated from those rates; the planar run ~15 min). On the faster 2-core machine of
+# 2026-12-24: 985 against 8004 HL steps/s at 128 envs (0.123x, one run beside two trainings), ~1 h
+# per run (estimated the same way; not yet measured by a run).
 # Run (the committed LL policy, from a clean clone):
 #   CAIMAN_LOWLEVEL_POLICY=reports/lowlevel-go2/policy.pt caiman sweep paper-go2 --workers 2
 description: The paper's hierarchy with the Go2 low level - CAIMAN and RND-object on single_object, 128 envs, 3 seeds.
