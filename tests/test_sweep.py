@@ -299,6 +299,7 @@ def test_copy_from_takes_another_experiments_finished_runs_instead_of_training(
     res = run_cli(*reg, "sweep", "twin", "--copy-from", EXPERIMENT, "--no-gifs")
     assert res.code == 0, res.err
     assert "2 runs copied from quad" in res.out
+    assert "sweep twin [smoke]: 2 runs: 2 skipped" in res.out  # the copies listed as finished
     c = client()
     twin = experiment_runs("twin").set_index("hash")
     quad = experiment_runs(EXPERIMENT).set_index("hash")

@@ -136,10 +136,8 @@ def sweep(
     # created here, from the catalog this command sees (--catalog too), with the YAML's description
     exp_id = ensure_experiment(specs[0].experiment, State.catalog().experiment(experiment).description or "")
     if copy_from is not None:
-        copied, specs = copy_finished_from(specs, other_id, exp_id)
+        copied = copy_finished_from(specs, other_id, exp_id)
         typer.echo(f"{len(copied)} runs copied from {copy_from} (finished there under the same spec)")
-        if not specs:
-            return
     got: list[int] = []
 
     def on_term(signum, frame):

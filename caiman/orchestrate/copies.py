@@ -25,21 +25,16 @@ def check_source(other: str, experiment: str) -> str:
     return found.experiment_id
 
 
-def copy_finished_from(
-    specs: list[RunSpec], other_id: str, experiment_id: str
-) -> tuple[list[RunSpec], list[RunSpec]]:
-    """(copied, left): the specs without a run in their experiment (`experiment_id`) that the
-    experiment `other_id` (check_source's) holds FINISHED are copied in; `left` is every other spec,
-    in order (a run started here is resumed, never replaced by a copy)."""
+def copy_finished_from(specs: list[RunSpec], other_id: str, experiment_id: str) -> list[RunSpec]:
+    """Copy in, and return, the specs without a run in their experiment (`experiment_id`) that the
+    experiment `other_id` (check_source's) holds FINISHED; a run started here is resumed, never
+    replaced by a copy. The sweep then lists the copies as finished (skipped)."""
     from caiman.track.run import copy_finished_run, find_run
 
     copied: list[RunSpec] = []
-    left: list[RunSpec] = []
     for spec in specs:
         source = find_run(other_id, spec.hash, finished=True)
         if source is not None and find_run(experiment_id, spec.hash) is None:
             copy_finished_run(source.info.run_id, spec, experiment_id)
             copied.append(spec)
-        else:
-            left.append(spec)
-    return copied, left
+    return copied
