@@ -1,7 +1,7 @@
 # Paper Fig. 4: success rate of every method on the three pushing tasks, 3 seeds each.
 # Budget: the `paper` profile (registry/profiles/paper.yaml): the paper's iterations and evaluation
 # schedule, 1024 envs, the smallest count at which CAIMAN learned single_wall in the diagnosis
-# (30-36 min per 1500-iteration run on one core of the machine of 2026-12-24, 87-89 on the earlier
+# (30-57 min per 1500-iteration run on one core of the machine of 2026-12-24, 87-89 on the earlier
 # one; why: that file). Run: `caiman sweep
 # paper-fig4` (resumable); the order that tests the paper's claims soonest: experiments/README.md.
 description: Fig. 4 - six methods on single_object, single_wall and multi_wall, 3 seeds (54 runs).

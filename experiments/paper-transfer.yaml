@@ -3,7 +3,7 @@
 # The pretrained runs need that model: run paper-fig4 (or smoke) first, or `caiman transfer`.
 # Budget: the `paper` profile (registry/profiles/paper.yaml): the paper's iterations and evaluation
 # schedule, 1024 envs, the smallest count at which CAIMAN learned single_wall in the diagnosis
-# (30-36 min per 1500-iteration run on one core of the machine of 2026-12-24, 87-89 on the earlier
+# (30-57 min per 1500-iteration run on one core of the machine of 2026-12-24, 87-89 on the earlier
 # one; why: that file). Run: `caiman sweep
 # paper-transfer` (resumable); the order that tests the paper's claims soonest: experiments/README.md.
 description: Fig. 8 - CAIMAN on single_wall_random_target, from scratch vs. pretrained residual, 3 seeds.

@@ -14,7 +14,7 @@
 # Measured cost on the first 2-core machine: 87-89 min per 1500-iteration run with two runs side by side, one thread each (E4c; ~3.5 s per iteration:
 # physics, CAI over K^2 sampled commands and PPO's 20 minibatch steps each grow with the env count);
 # multi_wall's 2000 iterations scale to ~116 min (not measured). The three experiments' 78 runs take
-# ~61 h on two lanes there (30-36 min per run and ~24 h on the faster 2-core machine of 2026-12-24),
+# ~61 h on two lanes there (30-57 min per run and ~24-35 h on the faster 2-core machine of 2026-12-24),
 # so they run over several sessions in the order that tests the paper's claims
 # soonest (experiments/README.md). Kept as they are: the iteration counts (the figures' x-axes), the
 # physics (dt 0.01, 20 substeps per HL step) and the 800 eval episodes (success within +-3.5
@@ -48,9 +48,9 @@
 # reproduction's (adaptive, 1e-3, normalised inputs).
 description: >-
   The paper's iterations, evaluation (every 100 iterations, 800 episodes) and physics with 1024 envs,
-  the smallest count at which CAIMAN learned single_wall (diagnosis E4c): 30-36 min per 1500-iteration
+  the smallest count at which CAIMAN learned single_wall (diagnosis E4c): 30-57 min per 1500-iteration
   run on one core of the 2-core machine of 2026-12-24 (87-89 min on the earlier one), the three paper
-  experiments in ~24 h there on 2 cores (why: registry/profiles/paper.yaml).
+  experiments in ~24-35 h there on 2 cores (why: registry/profiles/paper.yaml).
 set:
   train.num_envs: 1024
 # The design choices this profile adopts (the comments above): beneath an experiment's own `set`,
