@@ -11,9 +11,9 @@
 # argument, e.g. "experiments/paper-cart.yaml --method caiman --seed 0"; steps run in the order given.
 # CODE_DIR: a clone with its own .venv (`git clone . /tmp/frozen && make -C /tmp/frozen install`),
 # so edits to the working checkout do not reach running trainings. STORE_DIR gets mlflow.db, the
-# runs' work folders (runs/), one log per experiment (NAME.log) and the queue's process group in
-# queue-NAME.pgid, NAME the first step's experiment (one file per queue, so two queues can share a
-# store). WORKERS (default 2) runs in parallel per step; THREADS (default: the cores split over
+# runs' work folders (runs/), the queue's log in queue-NAME.log (every step's sweep output) and its
+# process group in queue-NAME.pgid, NAME the first step's experiment (files per queue, so two queues
+# can share a store, even with steps of the same experiment, without interleaving their logs). WORKERS (default 2) runs in parallel per step; THREADS (default: the cores split over
 # WORKERS) threads per run, so two queues can share the machine (e.g. WORKERS=1 THREADS=1 each on two
 # cores); SWEEP_ARGS sweep options for every step; WAIT=1 runs the steps in the foreground
 # (no process group file).
@@ -30,11 +30,11 @@ done
 code=$(cd "$1" && pwd) store=$(mkdir -p "$2" && cd "$2" && pwd)
 read -r first _ <<< "$3"
 pgid_file="$store/queue-$(basename "$first" .yaml).pgid"
+log="${pgid_file%.pgid}.log"
 shift 2
 run_all() {
   for step in "$@"; do
     read -r exp args <<< "$step"
-    log="$store/$(basename "$exp" .yaml).log"
     echo "=== $(date -Is) start $step (code $(git -C "$code" rev-parse --short HEAD))" >> "$log"
     # shellcheck disable=SC2086  # the step's and SWEEP_ARGS' options are word-split on purpose
     (cd "$code" && MLFLOW_TRACKING_URI="sqlite:///$store/mlflow.db" CAIMAN_WORKDIR="$store/runs" \
@@ -44,11 +44,11 @@ run_all() {
   done
 }
 export -f run_all
-export code store pgid_file
+export code store pgid_file log
 if [ "${WAIT:-0}" = 1 ]; then
   run_all "$@"
   exit 0
 fi
 setsid bash -c 'echo $$ > "$pgid_file"; run_all "$@"' queue "$@" < /dev/null > /dev/null 2>&1 &
 sleep 1
-echo "queued $# step(s); logs in $store, process group $(cat "$pgid_file") ($pgid_file)"
+echo "queued $# step(s); log $log, process group $(cat "$pgid_file") ($pgid_file)"

@@ -37,7 +37,7 @@ def test_steps_run_in_order_with_their_own_options(tmp_path: Path) -> None:
     store = tmp_path / "store"
     res = _queue(store, *STEPS)
     assert res.returncode == 0, res.stderr
-    log = (store / "smoke.log").read_text()
+    log = (store / "queue-smoke.log").read_text()  # the queue's log, named after its first step
     marks = re.findall(r"^=== \S+ (start|end) (.+?)(?: \(code \w+\)| rc=(\d+))?$", log, re.M)
     assert [(kind, step) for kind, step, _ in marks] == [
         ("start", STEPS[0]),
