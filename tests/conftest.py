@@ -14,6 +14,18 @@ from caiman.catalog import Catalog
 REPO = Path(__file__).resolve().parents[1]
 
 
+def load_script(relative: str):
+    """A script of the repository that is not a package module (experiments/...) as a module."""
+    import importlib.util
+
+    path = REPO / relative
+    found = importlib.util.spec_from_file_location(path.stem, path)
+    assert found is not None and found.loader is not None
+    module = importlib.util.module_from_spec(found)
+    found.loader.exec_module(module)
+    return module
+
+
 @pytest.fixture(scope="session")
 def catalog() -> Catalog:
     return Catalog([])

@@ -3,7 +3,6 @@ the diagnosis probe experiments/diagnosis/cai_residual.py (the run's model again
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -14,7 +13,7 @@ from caiman.catalog import Catalog
 from caiman.orchestrate.execute import execute
 from caiman.orchestrate.expand import expand
 
-PROBE = Path(__file__).resolve().parents[1] / "experiments" / "diagnosis" / "cai_residual.py"
+from .conftest import load_script
 
 
 @pytest.fixture(scope="module")
@@ -60,18 +59,10 @@ def test_cai_contact_figure_from_a_smoke_trained_run(trained, tmp_path: Path, cl
     assert "1/12 runs finished" in res.out
 
 
-def _probe():
-    found = importlib.util.spec_from_file_location("cai_residual", PROBE)
-    assert found is not None and found.loader is not None
-    module = importlib.util.module_from_spec(found)
-    found.loader.exec_module(module)
-    return module
-
-
 def test_the_cai_residual_probe_compares_a_runs_model_with_its_prior_on_the_same_states(trained) -> None:
     from caiman.learn.dynamics import DynamicsModel
 
-    probe, spec = _probe(), trained
+    probe, spec = load_script("experiments/diagnosis/cai_residual.py"), trained
     result = probe.measure("smoke", spec.hash, envs=4, episodes=1, seed=0)
     assert (result["hash"], result["dynamics"], result["task"]) == (spec.hash, "residual", "single_object")
     for side in ("scripted", "own"):

@@ -2,20 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from pathlib import Path
 
-SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "throughput" / "substeps.py"
+from .conftest import load_script
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("substeps_probe", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("experiments/throughput/substeps.py")
 
 
 def _run(tmp_path: Path, capsys, *extra: str) -> dict:

@@ -34,6 +34,7 @@ from caiman.learn.dynamics import DynamicsModel
 from caiman.learn.influence import CAIEstimator, adaptive_weight
 from caiman.report.trace import run_artifacts
 from caiman.sim.env import PushEnv
+from caiman.sim.layout import STATE
 from caiman.sim.scripted import ScriptedPusher
 from caiman.spec import RunSpec
 from caiman.track.query import experiment_runs
@@ -61,7 +62,7 @@ def rollout(
             keep = ~extras["unstable"].bool()
             state = extras["next_state"][keep]
             # the transition the models are trained on: (state, achieved velocity) -> object displacement
-            true = state[:, 3:5] - before[keep, 3:5]
+            true = state[:, STATE.object_xy] - before[keep][:, STATE.object_xy]
             for name, model in models.items():
                 values[name].append(estimators[name](state).numpy())
                 pred = model.displacement(before[keep], extras["achieved_velocity"][keep])
