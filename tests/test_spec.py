@@ -21,6 +21,17 @@ from caiman.spec import MethodSpec, RunSpec, TaskSpec
 from .conftest import REPO
 
 
+def _write_catalog(
+    root: Path, profiles: dict[str, str], experiments: dict[str, str] | None = None
+) -> Catalog:
+    """A small user catalog in `root`: profiles/NAME.yaml and experiments/NAME.yaml with the texts given."""
+    for folder, files in (("profiles", profiles), ("experiments", experiments or {})):
+        (root / folder).mkdir(exist_ok=True)
+        for name, text in files.items():
+            (root / folder / f"{name}.yaml").write_text(text)
+    return Catalog([root])
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_every_shipped_yaml_validates(catalog: Catalog, kind: str) -> None:
     names = catalog.names(kind)
@@ -128,11 +139,8 @@ def test_a_diagnosis_rung_keeps_its_runs_when_the_paper_budget_changes(
     leaves its runs' hashes, and so its committed export, as they were."""
     other = yaml.safe_load(catalog.path("profiles", "paper").read_text())
     other["set"]["train.num_envs"] = 7
-    (tmp_path / "profiles").mkdir()
-    (tmp_path / "profiles" / "paper.yaml").write_text(yaml.safe_dump(other))
-    assert [r.hash for r in expand(Catalog([tmp_path]), str(rung))] == [
-        r.hash for r in expand(catalog, str(rung))
-    ]
+    mine = _write_catalog(tmp_path, {"paper": yaml.safe_dump(other)})
+    assert [r.hash for r in expand(mine, str(rung))] == [r.hash for r in expand(catalog, str(rung))]
 
 
 def test_profiles_change_budgets_not_identity(catalog: Catalog) -> None:
@@ -367,20 +375,20 @@ def test_fields_a_bonus_never_reads_are_not_part_of_its_hash(catalog: Catalog) -
 def test_a_profiles_defaults_sit_beneath_the_experiments_set_and_its_budget_above(tmp_path: Path) -> None:
     """A profile's `defaults` (the design choices it adopts) give way to an experiment's and a group's
     `set`, so a diagnosis arm keeps what it pins; its `set` (the budget) wins over both; --set wins over all."""
-    (tmp_path / "profiles").mkdir()
-    (tmp_path / "experiments").mkdir()
-    (tmp_path / "profiles" / "mine.yaml").write_text(
-        "set: {train.num_envs: 32}\n"
-        "defaults: {train.ppo.init_noise_std: 0.5, train.ppo.learning_rate: 3.0e-4, train.action.bound: tanh}\n"
+    catalog = _write_catalog(
+        tmp_path,
+        {
+            "mine": "set: {train.num_envs: 32}\n"
+            "defaults: {train.ppo.init_noise_std: 0.5, train.ppo.learning_rate: 3.0e-4, train.action.bound: tanh}\n"
+        },
+        {
+            "arms": "seeds: [0]\n"
+            "set: {train.ppo.init_noise_std: 0.7, train.num_envs: 64}\n"
+            "groups:\n"
+            "  - {tasks: [single_object], methods: [caiman], variant: pinned, set: {train.ppo.learning_rate: 1.0e-4}}\n"
+            "  - {tasks: [single_object], methods: [caiman], variant: plain}\n"
+        },
     )
-    (tmp_path / "experiments" / "arms.yaml").write_text(
-        "seeds: [0]\n"
-        "set: {train.ppo.init_noise_std: 0.7, train.num_envs: 64}\n"
-        "groups:\n"
-        "  - {tasks: [single_object], methods: [caiman], variant: pinned, set: {train.ppo.learning_rate: 1.0e-4}}\n"
-        "  - {tasks: [single_object], methods: [caiman], variant: plain}\n"
-    )
-    catalog = Catalog([tmp_path])
     runs = {r.variant: r for r in expand(catalog, "arms", "mine")}
     pinned, plain = runs["pinned"].train, runs["plain"].train
     assert (pinned.ppo.init_noise_std, pinned.ppo.learning_rate, pinned.action.bound) == (0.7, 1e-4, "tanh")
@@ -396,20 +404,20 @@ def test_a_profiles_task_defaults_reach_that_tasks_runs_only_and_give_way_to_an_
     """`task_defaults` (a design choice the profile adopts for some tasks: the wall tasks' arena)
     applies to the named task's runs after `defaults`, beneath an experiment's or group's `set`; an
     unknown task name is bad input naming the profile file and the field."""
-    (tmp_path / "profiles").mkdir()
-    (tmp_path / "experiments").mkdir()
-    (tmp_path / "profiles" / "mine.yaml").write_text(
-        "defaults: {train.ppo.learning_rate: 3.0e-4}\n"
-        "task_defaults:\n"
-        "  single_wall: {task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}, train.ppo.learning_rate: 1.0e-4}\n"
+    catalog = _write_catalog(
+        tmp_path,
+        {
+            "mine": "defaults: {train.ppo.learning_rate: 3.0e-4}\n"
+            "task_defaults:\n"
+            "  single_wall: {task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}, train.ppo.learning_rate: 1.0e-4}\n"
+        },
+        {
+            "arms": "seeds: [0]\n"
+            "groups:\n"
+            "  - {tasks: [single_object, single_wall], methods: [caiman], variant: plain}\n"
+            "  - {tasks: [single_wall], methods: [caiman], variant: open, set: {task.arena: null}}\n"
+        },
     )
-    (tmp_path / "experiments" / "arms.yaml").write_text(
-        "seeds: [0]\n"
-        "groups:\n"
-        "  - {tasks: [single_object, single_wall], methods: [caiman], variant: plain}\n"
-        "  - {tasks: [single_wall], methods: [caiman], variant: open, set: {task.arena: null}}\n"
-    )
-    catalog = Catalog([tmp_path])
     runs = {(r.task.name, r.variant): r for r in expand(catalog, "arms", "mine")}
     wall = runs[("single_wall", "plain")]
     assert wall.task.arena is not None and wall.task.arena.x == (-1.0, 6.5)
@@ -419,9 +427,12 @@ def test_a_profiles_task_defaults_reach_that_tasks_runs_only_and_give_way_to_an_
     assert runs[("single_wall", "open")].task.arena is None  # the arm's set wins
     plain = TaskSpec.model_validate(catalog.task("single_wall").model_dump())
     assert runs[("single_wall", "open")].task == plain.model_copy(update={"arena": None})
-    (tmp_path / "profiles" / "mine.yaml").write_text("task_defaults: {single_wal: {task.arena: null}}\n")
     with pytest.raises(SpecError) as err:
-        expand(Catalog([tmp_path]), "arms", "mine")
+        expand(
+            _write_catalog(tmp_path, {"mine": "task_defaults: {single_wal: {task.arena: null}}\n"}),
+            "arms",
+            "mine",
+        )
     assert (
         "mine.yaml" in str(err.value) and "task_defaults" in str(err.value) and "single_wal" in str(err.value)
     )
@@ -431,26 +442,24 @@ def test_a_profile_that_extends_another_starts_from_its_layers_and_wins_over_the
     """`extends: base`: the base's defaults, task_defaults, set, seeds and iterations apply first and
     the profile's own entries over them, in a registry profile and in an experiment's entry of
     another name; a profile its registry namesake already bases is refused `extends`."""
-    (tmp_path / "profiles").mkdir()
-    (tmp_path / "experiments").mkdir()
-    (tmp_path / "profiles" / "base.yaml").write_text(
-        "description: the base\n"
-        "seeds: [3]\n"
-        "iterations: {single_object: 7, single_wall: 9}\n"
-        "defaults: {train.ppo.learning_rate: 3.0e-4, train.ppo.init_noise_std: 0.5}\n"
-        "task_defaults: {single_wall: {task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}}}\n"
-        "set: {train.num_envs: 64, train.eval_num_envs: 16}\n"
+    catalog = _write_catalog(
+        tmp_path,
+        {
+            "base": "description: the base\n"
+            "seeds: [3]\n"
+            "iterations: {single_object: 7, single_wall: 9}\n"
+            "defaults: {train.ppo.learning_rate: 3.0e-4, train.ppo.init_noise_std: 0.5}\n"
+            "task_defaults: {single_wall: {task.arena: {x: [-1.0, 6.5], y: [-3.0, 3.0]}}}\n"
+            "set: {train.num_envs: 64, train.eval_num_envs: 16}\n",
+            "child": "extends: base\ndefaults: {train.ppo.learning_rate: 1.0e-4}\nset: {train.num_envs: 32}\n",
+        },
+        {
+            "arms": "seeds: [0]\n"
+            "groups: [{tasks: [single_object, single_wall], methods: [caiman]}]\n"
+            "profiles:\n"
+            "  mine: {extends: child, seeds: [5], set: {train.eval_num_envs: 8}}\n"
+        },
     )
-    (tmp_path / "profiles" / "child.yaml").write_text(
-        "extends: base\ndefaults: {train.ppo.learning_rate: 1.0e-4}\nset: {train.num_envs: 32}\n"
-    )
-    (tmp_path / "experiments" / "arms.yaml").write_text(
-        "seeds: [0]\n"
-        "groups: [{tasks: [single_object, single_wall], methods: [caiman]}]\n"
-        "profiles:\n"
-        "  mine: {extends: child, seeds: [5], set: {train.eval_num_envs: 8}}\n"
-    )
-    catalog = Catalog([tmp_path])
     for profile, seeds, envs, eval_envs in (("child", [3], 32, 16), ("mine", [5], 32, 8)):
         runs = {r.task.name: r for r in expand(catalog, "arms", profile)}
         assert sorted({r.seed for r in runs.values()}) == seeds, profile
@@ -462,8 +471,7 @@ def test_a_profile_that_extends_another_starts_from_its_layers_and_wins_over_the
             assert (ppo.learning_rate, ppo.init_noise_std) == (1e-4, 0.5), profile  # the child's default wins
             assert (run.train.num_envs, run.train.eval_num_envs) == (envs, eval_envs), profile
     # a child with nothing of its own resolves to its base's runs but for the profile's name
-    (tmp_path / "profiles" / "child.yaml").write_text("extends: base\n")
-    same = Catalog([tmp_path])
+    same = _write_catalog(tmp_path, {"child": "extends: base\n"})
     child, base = (expand(same, "arms", p) for p in ("child", "base"))
     assert {r.profile for r in child} == {"child"}
     assert [r.model_dump(exclude={"profile"}) for r in child] == [
@@ -483,17 +491,17 @@ def test_a_profile_that_extends_another_starts_from_its_layers_and_wins_over_the
 def test_a_bad_extends_is_one_error_naming_the_file_and_the_field(
     tmp_path: Path, child: str, experiment_profiles: str, expected: list[str]
 ) -> None:
-    (tmp_path / "profiles").mkdir()
-    (tmp_path / "experiments").mkdir()
-    (tmp_path / "profiles" / "base.yaml").write_text("set: {train.num_envs: 64}\n")
-    (tmp_path / "profiles" / "child.yaml").write_text(child or "extends: base\n")
-    (tmp_path / "experiments" / "arms.yaml").write_text(
-        "seeds: [0]\ngroups: [{tasks: [single_object], methods: [caiman]}]\n"
-        + (f"profiles:\n{experiment_profiles}" if experiment_profiles else "")
+    catalog = _write_catalog(
+        tmp_path,
+        {"base": "set: {train.num_envs: 64}\n", "child": child or "extends: base\n"},
+        {
+            "arms": "seeds: [0]\ngroups: [{tasks: [single_object], methods: [caiman]}]\n"
+            + (f"profiles:\n{experiment_profiles}" if experiment_profiles else "")
+        },
     )
     profile = "child" if child else experiment_profiles.split(":")[0].strip()
     with pytest.raises(SpecError) as err:
-        expand(Catalog([tmp_path]), "arms", profile)
+        expand(catalog, "arms", profile)
     for part in expected:
         assert part in str(err.value), (part, str(err.value))
 

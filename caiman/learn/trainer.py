@@ -29,7 +29,7 @@ from rsl_rl.algorithms import PPO
 from caiman import faults
 from caiman.learn.loop import MetricSink, OnPolicyLoop
 from caiman.learn.rewards import RewardComposer, StepContext
-from caiman.sim.layout import POLICY
+from caiman.sim.layout import POLICY, STATE
 from caiman.spec import RunSpec
 
 if TYPE_CHECKING:
@@ -311,7 +311,9 @@ class Trainer(OnPolicyLoop):
         if self.dynamics is not None:
             keep = ~extras["unstable"]
             self.dynamics.add(
-                step.state[keep], extras["achieved_velocity"][keep], extras["next_state"][keep, 3:5]
+                step.state[keep],
+                extras["achieved_velocity"][keep],
+                extras["next_state"][keep, STATE.object_xy],
             )
         done_ids = step.dones.nonzero().flatten()
         if self.noise is not None and len(done_ids):

@@ -167,7 +167,7 @@ class PushEnv(VecEnv):
         if unstable.any():
             # a finite stand-in: consumers filter these rows by extras["unstable"]
             s[unstable] = self._last_state[unstable]
-            dist[unstable] = np.linalg.norm(s[unstable, 3:5] - self.target[unstable], axis=1)
+            dist[unstable] = np.linalg.norm(s[unstable, STATE.object_xy] - self.target[unstable], axis=1)
 
         out = self._out_of_bounds(s) & ~unstable
         self.prev_action = cmd

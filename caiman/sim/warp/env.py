@@ -215,7 +215,7 @@ class WarpPushEnv(VecEnv):
         success = (dist < self.task.success_threshold) & ~unstable
         if unstable.any():  # a finite stand-in: consumers filter these rows by extras["unstable"]
             s[unstable] = self._last_state[unstable]
-            dist[unstable] = torch.linalg.norm(s[unstable, 3:5] - self.target[unstable], dim=1)
+            dist[unstable] = torch.linalg.norm(s[unstable, STATE.object_xy] - self.target[unstable], dim=1)
 
         out = self._out_of_bounds(s) & ~unstable
         # in place: cmd may be an inference tensor (the rollout), and load_state_dict writes into this
