@@ -3,6 +3,8 @@
     CAIMAN_FAULT=raise@5           an exception inside training, at the start of iteration 5
     CAIMAN_FAULT=nan@5:4           a physics blow-up: NaN velocities in the first 4 envs at iteration 5
     CAIMAN_FAULT=exit@5            the worker process dies at once (os._exit, no cleanup, like a crash)
+    CAIMAN_FAULT=hang@5            the run stops at iteration 5 and sleeps until killed (a stuck
+                                   worker, or one the test kills with its session)
     CAIMAN_FAULT=raise@5/3f2a      only in runs whose spec hash starts with 3f2a
     CAIMAN_FAULT_ONCE=DIR          each fault fires once per run (a marker file in DIR), so a retry or a
                                    rerun of the sweep then succeeds
@@ -14,13 +16,14 @@ from __future__ import annotations
 
 import os
 import re
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-_PATTERN = re.compile(r"^(raise|nan|exit)@(\d+)(?::(\d+))?(?:/([0-9a-f]+))?$")
+_PATTERN = re.compile(r"^(raise|nan|exit|hang)@(\d+)(?::(\d+))?(?:/([0-9a-f]+))?$")
 
 
 class InjectedFault(RuntimeError):
@@ -42,7 +45,7 @@ def parse(text: str) -> list[Fault]:
         match = _PATTERN.match(item)
         if match is None:
             raise ValueError(
-                f"CAIMAN_FAULT entry {item!r}: expected KIND@ITERATION[:ENVS][/HASH], KIND one of raise, nan, exit"
+                f"CAIMAN_FAULT entry {item!r}: expected KIND@ITERATION[:ENVS][/HASH], KIND one of raise, nan, exit, hang"
             )
         kind, it, envs, prefix = match.groups()
         faults.append(Fault(kind, int(it), int(envs or 1), prefix or ""))
@@ -65,6 +68,9 @@ def inject(run: Any, iteration: int, env: Any) -> None:
             raise InjectedFault(f"injected fault at iteration {iteration}")
         if fault.kind == "exit":
             os._exit(70)
+        if fault.kind == "hang":
+            while True:
+                time.sleep(3600)
         env.unwrapped._qvel[: fault.envs] = np.nan
 
 

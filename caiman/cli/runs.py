@@ -62,8 +62,8 @@ def run(
             bar.update(job, completed=it, info=info)
 
         outcome = execute(spec, nthread=threads, progress=progress, gifs=gifs)
-    if outcome.status == "FAILED":
-        typer.echo(f"run {spec.hash} FAILED: {outcome.error}", err=True)
+    if outcome.status in ("FAILED", "BUSY"):
+        typer.echo(f"run {spec.hash} {outcome.status}: {outcome.error}", err=True)
         raise typer.Exit(1)
     success = "-" if outcome.final_success is None else f"{outcome.final_success:.3f}"
     typer.echo(
@@ -170,8 +170,8 @@ def sweep(
             err=True,
         )
         raise typer.Exit(143 if got else 130)
-    for st in result.failed:
-        typer.echo(f"  FAILED {st.spec.run_name} [{st.spec.hash}]: {st.error}", err=True)
+    for st in result.busy + result.failed:
+        typer.echo(f"  {st.status} {st.spec.run_name} [{st.spec.hash}]: {st.error}", err=True)
     if result.failed:
         raise typer.Exit(1)
 
@@ -197,6 +197,9 @@ def status(
     seed: SeedOpt = None,
 ) -> None:
     """The run table from MLflow: hash, status, iteration reached, last eval success, duration; missing runs too."""
+    from caiman.orchestrate.checkpoints import CHECKPOINT
+    from caiman.orchestrate.execute import run_workdir
+    from caiman.orchestrate.runlock import gone
     from caiman.track.query import experiment_runs, missing_history
     from caiman.track.store import check_reachable, store_line
 
@@ -210,6 +213,7 @@ def status(
         table.add_column(col)
     counts: dict[str, int] = {}
     short: list[str] = []
+    interrupted: list[str] = []
     for spec in specs:
         row = by_hash.get(spec.hash)
         if row is None:
@@ -222,6 +226,11 @@ def status(
                 else f"{row.last_success:.3f}"
             )
             state = row.status
+            workdir = run_workdir(spec.hash, row.run_id)
+            if state == "RUNNING" and gone(workdir):
+                state = "INTERRUPTED"  # its process on this machine is gone; the store was not told
+                end = _mtime_ms(workdir / CHECKPOINT) or row.start_time
+                interrupted.append(f"  INTERRUPTED {spec.run_name} [{spec.hash}] run {row.run_id}")
             if state == "FINISHED":
                 why = missing_history(row.run_id, spec.train.iterations, spec.train.eval_interval)
                 if why is not None:
@@ -244,6 +253,21 @@ def status(
         )
         for line in short:
             typer.echo(line)
+    if interrupted:
+        typer.echo(
+            "runs the store marks RUNNING whose training process on this machine is gone (killed with "
+            "its session or machine; duration up to its last checkpoint): the same sweep resumes them"
+        )
+        for line in interrupted:
+            typer.echo(line)
+
+
+def _mtime_ms(path: Path) -> float | None:
+    """When `path` was last written (ms since the epoch); None if it does not exist."""
+    try:
+        return path.stat().st_mtime * 1000
+    except OSError:
+        return None
 
 
 def transfer(

@@ -4,11 +4,13 @@ A run's local state belongs to exactly one MLflow run: its work folder is `<root
 and its checkpoints record that run id. The same spec in a second experiment (or after its MLflow run
 was deleted) therefore trains afresh in a folder of its own; it never adopts another run's checkpoint.
 Folders of the older `<root>/<hash>/checkpoint.pt` layout are never read: an unfinished run made
-before resumes from the checkpoint uploaded to its own MLflow run.
+before resumes from the checkpoint uploaded to its own MLflow run. One process trains a run at a
+time (caiman.orchestrate.runlock): a second one that reaches it returns BUSY and leaves it alone.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import traceback
@@ -18,6 +20,7 @@ from pathlib import Path
 
 from caiman.errors import SpecError
 from caiman.orchestrate.checkpoints import intact_checkpoint
+from caiman.orchestrate.runlock import RunBusyError, run_lock
 from caiman.paths import workdir_root
 from caiman.spec import RunSpec
 
@@ -59,7 +62,7 @@ def check_backends(specs: list[RunSpec]) -> None:
 @dataclass
 class RunOutcome:
     hash: str
-    status: str  # FINISHED | FAILED | SKIPPED
+    status: str  # FINISHED | FAILED | SKIPPED | BUSY (another process trains it)
     run_id: str | None = None
     final_success: float | None = None
     error: str | None = None
@@ -100,9 +103,25 @@ def execute(
         fresh_residual = resolve_residual(spec.residual_from, spec.residual_alias)
     check_workdir()
     check_backends([spec])
-    tracker = RunTracker.open(spec, exp_id, existing=existing)
+    lock = contextlib.ExitStack()
+    if existing is not None:  # another sweep may be resuming it: one process trains a run at a time
+        try:
+            lock.enter_context(run_lock(run_workdir(spec.hash, existing.info.run_id)))
+        except RunBusyError as busy:
+            return RunOutcome(spec.hash, "BUSY", existing.info.run_id, error=str(busy))
+        existing = find_run(exp_id, spec.hash)  # it may have finished before the lock was free
+        if existing is not None and existing.info.status == "FINISHED":
+            lock.close()
+            return RunOutcome(spec.hash, "SKIPPED", existing.info.run_id)
+    try:
+        tracker = RunTracker.open(spec, exp_id, existing=existing)
+    except BaseException:
+        lock.close()
+        raise
     try:
         workdir = run_workdir(spec.hash, tracker.run_id)
+        if existing is None:
+            lock.enter_context(run_lock(workdir))
         workdir.mkdir(parents=True, exist_ok=True)
         if existing is not None:
             intact_checkpoint(tracker, workdir)
@@ -150,6 +169,8 @@ def execute(
     except Exception as exc:
         tracker.fail("".join(traceback.format_exception(exc))[-4000:])
         return RunOutcome(spec.hash, "FAILED", tracker.run_id, error=f"{type(exc).__name__}: {exc}")
+    finally:
+        lock.close()
     return RunOutcome(spec.hash, "FINISHED", tracker.run_id, result.final_success, wall_s=result.wall_s)
 
 

@@ -13,7 +13,7 @@ from caiman.orchestrate.sweep import RunState, SweepResult, initial_states, mark
 from caiman.spec import RunSpec
 
 
-def _ray_task(spec_json: str, nthread: int, gifs: bool) -> tuple[str, float | None]:
+def _ray_task(spec_json: str, nthread: int, gifs: bool) -> tuple[str, float | None, str | None]:
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     from caiman.orchestrate.execute import execute
 
@@ -21,7 +21,7 @@ def _ray_task(spec_json: str, nthread: int, gifs: bool) -> tuple[str, float | No
     outcome = execute(spec, nthread=nthread, gifs=gifs)
     if outcome.status == "FAILED":
         raise RuntimeError(f"run {spec.hash} failed: {outcome.error}")  # Ray retries exceptions
-    return outcome.status, outcome.final_success
+    return outcome.status, outcome.final_success, outcome.error
 
 
 def absolute_uri(uri: str) -> str:
@@ -87,8 +87,9 @@ def run_ray(
         for ref in ready:
             st: RunState = pending.pop(ref)
             try:
-                st.status, st.last_success = ray.get(ref)
-                st.iteration = st.spec.train.iterations
+                st.status, st.last_success, st.error = ray.get(ref)
+                if st.status != "BUSY":
+                    st.iteration = st.spec.train.iterations
             except Exception as exc:
                 st.status, st.error = "FAILED", str(exc).strip().splitlines()[-1][:500]
                 if mark_lost(st.spec, st.error) == "FINISHED":  # a worker lost after finishing its run

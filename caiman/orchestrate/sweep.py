@@ -27,7 +27,7 @@ from caiman.track.interrupts import held, interrupt
 @dataclass
 class RunState:
     spec: RunSpec
-    status: str = "PENDING"  # PENDING | RUNNING | FINISHED | FAILED | SKIPPED
+    status: str = "PENDING"  # PENDING | RUNNING | FINISHED | FAILED | SKIPPED | BUSY
     iteration: int = 0
     last_success: float | None = None
     attempts: int = 0
@@ -37,7 +37,9 @@ class RunState:
 
     @property
     def done(self) -> bool:
-        return self.status in ("FINISHED", "SKIPPED") or (self.status == "FAILED" and self.error is not None)
+        return self.status in ("FINISHED", "SKIPPED", "BUSY") or (
+            self.status == "FAILED" and self.error is not None
+        )
 
 
 @dataclass
@@ -48,6 +50,11 @@ class SweepResult:
     @property
     def failed(self) -> list[RunState]:
         return [s for s in self.states if s.status == "FAILED"]
+
+    @property
+    def busy(self) -> list[RunState]:
+        """Runs another process was training: left to it, not done by this sweep."""
+        return [s for s in self.states if s.status == "BUSY"]
 
     def counts(self) -> dict[str, int]:
         out: dict[str, int] = {}

@@ -1,0 +1,83 @@
+"""One process trains a run at a time, and `status` tells a run whose process is gone from one that
+trains: a real sweep stuck mid-run (a `hang` fault) holds its run's lock, a second sweep of the same
+experiment leaves that run to it; the first sweep is then killed with its whole session (SIGKILL,
+as when a machine's session ends), the store still says RUNNING, `status` says INTERRUPTED, and
+the next sweep resumes the run to a complete history."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+from pathlib import Path
+
+from .tracking import (
+    assert_sweep_complete,
+    caiman_cmd,
+    run_cli,
+    sweep_workers,
+    use_store,
+    wait_until,
+    write_experiment,
+)
+
+
+def _run():
+    from caiman.track.query import experiment_runs
+
+    try:
+        runs = experiment_runs("one")
+    except Exception:  # the store may be busy or not created yet
+        return None
+    return next(runs.itertuples(), None)
+
+
+def test_a_run_another_process_trains_is_left_to_it_and_a_dead_ones_is_flagged(
+    tmp_path: Path, monkeypatch
+) -> None:
+    from caiman.orchestrate.execute import run_workdir
+    from caiman.orchestrate.runlock import holder
+
+    use_store(tmp_path, monkeypatch)
+    registry = write_experiment(
+        tmp_path / "catalog", "one", [{"tasks": ["single_object"], "methods": ["heuristics"]}]
+    )
+    sweep = ("--catalog", str(registry), "sweep", "one", "--retries", "0", "--no-gifs", "--threads", "1")
+    stuck = subprocess.Popen(
+        caiman_cmd(*sweep),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        env={**os.environ, "CAIMAN_FAULT": "hang@4"},
+    )
+    try:
+        run = wait_until(lambda: (r := _run()) is not None and r.iteration >= 3 and r, 180, "iteration 3")
+        workdir = run_workdir(run.hash, run.run_id)
+        (worker,) = wait_until(lambda: sweep_workers(stuck.pid), 30, "the stuck sweep's worker")
+        assert wait_until(lambda: holder(workdir), 30, "the run's lock").pid == worker
+
+        second = run_cli(*sweep)
+        assert second.code == 0, second.out + second.err
+        assert "1 runs: 1 busy" in second.out, second.out
+        assert f"BUSY single_object/heuristics/s0 [{run.hash}]: being trained by pid {worker}" in second.err
+        again = _run()
+        assert (again.run_id, again.status, again.iteration) == (run.run_id, "RUNNING", 3)  # untouched
+
+        alive = run_cli("--catalog", str(registry), "status", "one")
+        assert alive.code == 0 and "RUNNING" in alive.out and "INTERRUPTED" not in alive.out, alive.out
+    finally:
+        os.killpg(stuck.pid, signal.SIGKILL)  # the session ends: driver and worker die, nothing is told
+        stuck.wait()
+
+    assert _run().status == "RUNNING"  # the store was not told
+    dead = run_cli("--catalog", str(registry), "status", "one")
+    assert dead.code == 0, dead.out + dead.err
+    assert "1 interrupted" in dead.out and f"INTERRUPTED single_object/heuristics/s0 [{run.hash}]" in dead.out
+    assert "the same sweep resumes them" in dead.out
+
+    resumed = run_cli(*sweep)
+    assert resumed.code == 0, resumed.out + resumed.err
+    assert "1 runs: 1 finished" in resumed.out
+    (done,) = assert_sweep_complete("one", 6, 3)
+    assert done.run_id == run.run_id  # the same MLflow run, resumed
