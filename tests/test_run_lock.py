@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 from pathlib import Path
+
+import pytest
 
 from .tracking import (
     assert_sweep_complete,
@@ -20,6 +23,12 @@ from .tracking import (
     wait_until,
     write_experiment,
 )
+
+
+def _runs(experiment: str) -> list:
+    from caiman.track.query import experiment_runs
+
+    return list(experiment_runs(experiment).itertuples())
 
 
 def _run():
@@ -35,8 +44,7 @@ def _run():
 def test_a_run_another_process_trains_is_left_to_it_and_a_dead_ones_is_flagged(
     tmp_path: Path, monkeypatch
 ) -> None:
-    from caiman.orchestrate.execute import run_workdir
-    from caiman.orchestrate.runlock import holder
+    from caiman.orchestrate.runlock import Holder, gone
 
     use_store(tmp_path, monkeypatch)
     registry = write_experiment(
@@ -53,9 +61,9 @@ def test_a_run_another_process_trains_is_left_to_it_and_a_dead_ones_is_flagged(
     )
     try:
         run = wait_until(lambda: (r := _run()) is not None and r.iteration >= 3 and r, 180, "iteration 3")
-        workdir = run_workdir(run.hash, run.run_id)
         (worker,) = wait_until(lambda: sweep_workers(stuck.pid), 30, "the stuck sweep's worker")
-        assert wait_until(lambda: holder(workdir), 30, "the run's lock").pid == worker
+        holder = Holder.parse(run.holder)
+        assert holder == Holder(worker, socket.gethostname()), run.holder  # the run's caiman.holder tag
 
         second = run_cli(*sweep)
         assert second.code == 0, second.out + second.err
@@ -69,6 +77,7 @@ def test_a_run_another_process_trains_is_left_to_it_and_a_dead_ones_is_flagged(
     finally:
         os.killpg(stuck.pid, signal.SIGKILL)  # the session ends: driver and worker die, nothing is told
         stuck.wait()
+    wait_until(lambda: gone(holder), 30, "the stuck worker's end")
 
     assert _run().status == "RUNNING"  # the store was not told
     dead = run_cli("--catalog", str(registry), "status", "one")
@@ -81,3 +90,36 @@ def test_a_run_another_process_trains_is_left_to_it_and_a_dead_ones_is_flagged(
     assert "1 runs: 1 finished" in resumed.out
     (done,) = assert_sweep_complete("one", 6, 3)
     assert done.run_id == run.run_id  # the same MLflow run, resumed
+
+
+def test_the_lock_is_one_holder_at_a_time_and_a_busy_new_run_is_not_created(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """The lock refuses a second holder (another open file, as another process has) and frees on
+    release; a run whose lock is held before it exists is BUSY: no MLflow run is made or failed."""
+    from caiman.catalog import Catalog
+    from caiman.orchestrate.execute import execute, run_lock_path
+    from caiman.orchestrate.expand import resolve_single
+    from caiman.orchestrate.runlock import Holder, RunBusyError, gone, run_lock
+    from caiman.track.store import ensure_experiment
+
+    use_store(tmp_path, monkeypatch)
+    path = tmp_path / "x" / "a.lock"
+    busy = pytest.raises(RunBusyError, match=f"being trained by pid {os.getpid()} on ")
+    with run_lock(path), busy, run_lock(path):
+        pass
+    with run_lock(path):  # released
+        pass
+    me = Holder.this_process()
+    assert Holder.parse(str(me)) == me and Holder.parse("junk") is None
+    assert not gone(me) and not gone(Holder(me.pid, "elsewhere"))
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    assert gone(Holder(dead.pid, me.host))
+
+    spec = resolve_single(Catalog([]), "single_object", "heuristics", 0, "smoke")
+    with run_lock(run_lock_path(spec.hash, ensure_experiment(spec.experiment))):
+        outcome = execute(spec, nthread=1, gifs=False)
+    assert (outcome.status, outcome.run_id) == ("BUSY", None), outcome
+    assert f"being trained by pid {os.getpid()}" in outcome.error
+    assert _runs("adhoc") == []

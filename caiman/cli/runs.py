@@ -5,7 +5,7 @@ from __future__ import annotations
 import signal
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.table import Table
@@ -15,6 +15,9 @@ from caiman.cli.options import MethodOpt, ProfileOpt, SeedOpt, SetOpt, TaskOpt
 from caiman.errors import SpecError
 from caiman.overrides import parse_set_args
 from caiman.track.interrupts import interrupt
+
+if TYPE_CHECKING:
+    from caiman.orchestrate.sweep import SweepResult
 
 
 def run(
@@ -170,10 +173,15 @@ def sweep(
             err=True,
         )
         raise typer.Exit(143 if got else 130)
-    for st in result.busy + result.failed:
-        typer.echo(f"  {st.status} {st.spec.run_name} [{st.spec.hash}]: {st.error}", err=True)
+    _echo_left(result)
     if result.failed:
         raise typer.Exit(1)
+
+
+def _echo_left(result: SweepResult) -> None:
+    """One stderr line per run a sweep left unfinished: BUSY (another process trains it), FAILED."""
+    for st in result.busy + result.failed:
+        typer.echo(f"  {st.status} {st.spec.run_name} [{st.spec.hash}]: {st.error}", err=True)
 
 
 def _not_exported(specs: list, histories: Path) -> list:
@@ -199,7 +207,7 @@ def status(
     """The run table from MLflow: hash, status, iteration reached, last eval success, duration; missing runs too."""
     from caiman.orchestrate.checkpoints import CHECKPOINT
     from caiman.orchestrate.execute import run_workdir
-    from caiman.orchestrate.runlock import gone
+    from caiman.orchestrate.runlock import Holder, gone
     from caiman.track.query import experiment_runs, missing_history
     from caiman.track.store import check_reachable, store_line
 
@@ -226,10 +234,10 @@ def status(
                 else f"{row.last_success:.3f}"
             )
             state = row.status
-            workdir = run_workdir(spec.hash, row.run_id)
-            if state == "RUNNING" and gone(workdir):
+            holder = Holder.parse(row.holder)
+            if state == "RUNNING" and holder is not None and gone(holder):
                 state = "INTERRUPTED"  # its process on this machine is gone; the store was not told
-                end = _mtime_ms(workdir / CHECKPOINT) or row.start_time
+                end = _mtime_ms(run_workdir(spec.hash, row.run_id) / CHECKPOINT) or row.start_time
                 interrupted.append(f"  INTERRUPTED {spec.run_name} [{spec.hash}] run {row.run_id}")
             if state == "FINISHED":
                 why = missing_history(row.run_id, spec.train.iterations, spec.train.eval_interval)
@@ -327,5 +335,6 @@ def transfer(
     typer.echo(f"transfer {specs[0].experiment} [{specs[0].profile}]: {len(specs)} runs: {counts}")
     for line in format_arms(arms(specs)):  # the arms side by side, means over seeds
         typer.echo(f"  {line}")
+    _echo_left(result)
     if result.failed:
         raise typer.Exit(1)

@@ -10,7 +10,6 @@ time (caiman.orchestrate.runlock): a second one that reaches it returns BUSY and
 
 from __future__ import annotations
 
-import contextlib
 import os
 import tempfile
 import traceback
@@ -20,7 +19,7 @@ from pathlib import Path
 
 from caiman.errors import SpecError
 from caiman.orchestrate.checkpoints import intact_checkpoint
-from caiman.orchestrate.runlock import RunBusyError, run_lock
+from caiman.orchestrate.runlock import Holder, RunBusyError, run_lock
 from caiman.paths import workdir_root
 from caiman.spec import RunSpec
 
@@ -79,15 +78,13 @@ def execute(
     experiment_id: str | None = None,
     gifs: bool = True,
 ) -> RunOutcome:
-    """Train `spec` into its MLflow run (resuming if it exists); FINISHED runs are skipped.
+    """Train `spec` into its MLflow run (resuming if it exists); FINISHED runs are skipped, and a run
+    another process is training (its lock held) is left to it: BUSY.
 
     A Go2 run's LL policy is pinned in its work folder and loaded here, once (the resolution is
     caiman.orchestrate.lowlevel_policy's); the trainer uses that one object for training, evaluation
     and the evaluation GIFs (an on_eval hook, when `gifs`)."""
-    from caiman.learn.trainer import Trainer
-    from caiman.orchestrate.artifacts import eval_gif_hook, finish_run, gifs_enabled
-    from caiman.orchestrate.lowlevel_policy import run_lowlevel_policy
-    from caiman.track.run import RunTracker, find_run
+    from caiman.track.run import find_run
     from caiman.track.store import ensure_experiment
 
     exp_id = experiment_id or ensure_experiment(spec.experiment)
@@ -103,25 +100,63 @@ def execute(
         fresh_residual = resolve_residual(spec.residual_from, spec.residual_alias)
     check_workdir()
     check_backends([spec])
-    lock = contextlib.ExitStack()
-    if existing is not None:  # another sweep may be resuming it: one process trains a run at a time
-        try:
-            lock.enter_context(run_lock(run_workdir(spec.hash, existing.info.run_id)))
-        except RunBusyError as busy:
-            return RunOutcome(spec.hash, "BUSY", existing.info.run_id, error=str(busy))
-        existing = find_run(exp_id, spec.hash)  # it may have finished before the lock was free
-        if existing is not None and existing.info.status == "FINISHED":
-            lock.close()
-            return RunOutcome(spec.hash, "SKIPPED", existing.info.run_id)
     try:
-        tracker = RunTracker.open(spec, exp_id, existing=existing)
-    except BaseException:
-        lock.close()
-        raise
+        with run_lock(run_lock_path(spec.hash, exp_id)):
+            return _train_locked(spec, exp_id, fresh_residual, nthread, progress, gifs)
+    except RunBusyError as busy:
+        return RunOutcome(spec.hash, "BUSY", existing.info.run_id if existing else None, error=str(busy))
+
+
+def _train_locked(
+    spec: RunSpec,
+    exp_id: str,
+    fresh_residual: tuple[str, Path] | None,
+    nthread: int | None,
+    progress: Callable[[int, dict[str, float]], None] | None,
+    gifs: bool,
+) -> RunOutcome:
+    """With the run's lock held: the run as the store holds it now (no other process can change it),
+    skipped if it finished meanwhile, else trained."""
+    from caiman.track.run import find_run
+
+    existing = find_run(exp_id, spec.hash)
+    if existing is not None and existing.info.status == "FINISHED":
+        return RunOutcome(spec.hash, "SKIPPED", existing.info.run_id)
+    if existing is not None:
+        fresh_residual = None
+    elif spec.residual_from and fresh_residual is None:  # its run was deleted since the first look
+        from caiman.track.models import resolve_residual
+
+        fresh_residual = resolve_residual(spec.residual_from, spec.residual_alias)
+    return _train(spec, exp_id, existing, fresh_residual, nthread, progress, gifs)
+
+
+def run_lock_path(spec_hash: str, experiment_id: str) -> Path:
+    """The lock file of a spec's run in an experiment: one per (experiment, hash), so it also covers
+    the moment before the run exists."""
+    return workdir_root() / ".locks" / f"{spec_hash}-experiment-{experiment_id}.lock"
+
+
+def _train(
+    spec: RunSpec,
+    exp_id: str,
+    existing,
+    fresh_residual: tuple[str, Path] | None,
+    nthread: int | None,
+    progress: Callable[[int, dict[str, float]], None] | None,
+    gifs: bool,
+) -> RunOutcome:
+    """Open (or resume) the run and train it, holding its lock; a failure is recorded in the run."""
+    from caiman.learn.trainer import Trainer
+    from caiman.orchestrate.artifacts import eval_gif_hook, finish_run, gifs_enabled
+    from caiman.orchestrate.lowlevel_policy import run_lowlevel_policy
+    from caiman.track.run import HOLDER_TAG, RunTracker
+
+    tracker = RunTracker.open(spec, exp_id, existing=existing)
     try:
+        # who trains it now, for `caiman status` (a tag: not part of the spec or its hash)
+        tracker.set_tags({HOLDER_TAG: str(Holder.this_process())})
         workdir = run_workdir(spec.hash, tracker.run_id)
-        if existing is None:
-            lock.enter_context(run_lock(workdir))
         workdir.mkdir(parents=True, exist_ok=True)
         if existing is not None:
             intact_checkpoint(tracker, workdir)
@@ -169,8 +204,6 @@ def execute(
     except Exception as exc:
         tracker.fail("".join(traceback.format_exception(exc))[-4000:])
         return RunOutcome(spec.hash, "FAILED", tracker.run_id, error=f"{type(exc).__name__}: {exc}")
-    finally:
-        lock.close()
     return RunOutcome(spec.hash, "FINISHED", tracker.run_id, result.final_success, wall_s=result.wall_s)
 
 

@@ -1,10 +1,12 @@
-"""One process trains a run at a time: an exclusive lock on a file in the run's work folder.
+"""One process trains a run at a time: an exclusive lock per (experiment, spec hash).
 
 Two sweeps (or a sweep and a `caiman run`) that reach the same unfinished run would otherwise both
-resume it into one MLflow run and one checkpoint. The lock is an flock(2) on `<workdir>/run.lock`,
-held for the whole training and dropped by the kernel when its process ends, however it ends; the
-file keeps the holder's pid and host, so `caiman status` can tell a run whose process is gone (the
-store still says RUNNING) from one that trains.
+resume it into one MLflow run and one checkpoint, or both create a run for it. The lock is an
+flock(2) on a file under the work folder root (caiman.orchestrate.execute.run_lock_path), held from
+before the run is looked up until its training ends, and dropped by the kernel when its process
+ends, however it ends. The holder (pid and host) is written into the file, for the message a second
+process gets, and into the run's `caiman.holder` tag (caiman.track.run.HOLDER_TAG), so `caiman status` can tell a run whose process
+is gone (the store still says RUNNING) from one that trains.
 """
 
 from __future__ import annotations
@@ -17,8 +19,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-LOCK_FILE = "run.lock"
-
 
 @dataclass(frozen=True)
 class Holder:
@@ -26,6 +26,19 @@ class Holder:
     host: str
 
     def __str__(self) -> str:
+        return f"{self.pid}@{self.host}"
+
+    @classmethod
+    def this_process(cls) -> Holder:
+        return cls(os.getpid(), socket.gethostname())
+
+    @classmethod
+    def parse(cls, text: str | None) -> Holder | None:
+        """A holder from its `pid@host` form (None for anything else)."""
+        pid, _, host = (text or "").strip().partition("@")
+        return cls(int(pid), host) if pid.isdigit() and host else None
+
+    def describe(self) -> str:
         return f"pid {self.pid} on {self.host}"
 
 
@@ -33,34 +46,23 @@ class RunBusyError(RuntimeError):
     """The run's lock is held by another process."""
 
     def __init__(self, path: Path, holder: Holder | None) -> None:
-        who = str(holder) if holder else "another process"
+        who = holder.describe() if holder else "another process"
         super().__init__(f"being trained by {who} (lock {path}): left to it")
         self.path, self.holder = path, holder
 
 
-def holder(workdir: Path) -> Holder | None:
-    """The pid and host last written into the run's lock file (None without a readable one)."""
-    try:
-        pid, host = (workdir / LOCK_FILE).read_text().split()
-        return Holder(int(pid), host)
-    except (OSError, ValueError):
-        return None
-
-
-def gone(workdir: Path) -> bool:
-    """True when the run's lock file names a process of this host that no longer exists: nothing
-    trains the run here, whatever the store says. False when it cannot tell (no lock file, another
-    host, or the process is alive)."""
-    h = holder(workdir)
-    if h is None or h.host != socket.gethostname():
+def gone(holder: Holder) -> bool:
+    """True when `holder` is a process of this host that no longer runs (exited, or exited and not
+    reaped); False when it cannot tell (another host) or the process is alive."""
+    if holder.host != socket.gethostname():
         return False
     try:
-        os.kill(h.pid, 0)
+        os.kill(holder.pid, 0)
     except ProcessLookupError:
         return True
     except PermissionError:  # alive, another user's
         return False
-    return _zombie(h.pid)
+    return _zombie(holder.pid)
 
 
 def _zombie(pid: int) -> bool:
@@ -73,18 +75,33 @@ def _zombie(pid: int) -> bool:
 
 
 @contextlib.contextmanager
-def run_lock(workdir: Path) -> Iterator[None]:
-    """Hold the run's lock while the block runs; RunBusyError at once if another process holds it."""
-    workdir.mkdir(parents=True, exist_ok=True)
-    path = workdir / LOCK_FILE
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+def run_lock(path: Path, best_effort: bool = False) -> Iterator[None]:
+    """Hold the lock file `path` while the block runs; RunBusyError at once if another process holds
+    it. With `best_effort`, a lock file that cannot be made (a full or read-only disk) runs the block
+    without the lock instead of raising the OSError."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError:
+        if not best_effort:
+            raise
+        yield
+        return
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise RunBusyError(path, holder(workdir)) from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()} {socket.gethostname()}\n".encode())
+            raise RunBusyError(path, _written_holder(path)) from None
+        with contextlib.suppress(OSError):  # who holds it is for messages only: a full disk may refuse it
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{Holder.this_process()}\n".encode())
         yield
     finally:
         os.close(fd)  # drops the lock; the file stays (removing it would race a process opening it)
+
+
+def _written_holder(path: Path) -> Holder | None:
+    try:
+        return Holder.parse(path.read_text())
+    except OSError:
+        return None

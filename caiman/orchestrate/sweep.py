@@ -133,21 +133,28 @@ def _exit_with_driver() -> None:
 
 def mark_lost(spec: RunSpec, reason: str) -> str | None:
     """A worker died without a word (SIGKILL, OOM, segfault): record its MLflow run FAILED, unless the
-    run got to FINISHED first. Returns the run's status in the store (None when it has no run)."""
+    run got to FINISHED first or another process holds its lock (it took the run over: "RUNNING").
+    Returns the run's status in the store (None when it has no run)."""
+    from caiman.orchestrate.execute import run_lock_path
+    from caiman.orchestrate.runlock import RunBusyError, run_lock
     from caiman.track.run import find_run
     from caiman.track.store import client, ensure_experiment, retry_locked
 
     try:
-        run = find_run(ensure_experiment(spec.experiment), spec.hash)
-        if run is None:
-            return None
-        if run.info.status == "RUNNING":
-            c = client()
-            with held():
-                retry_locked(c.set_tag)(run.info.run_id, "caiman.error", reason[:5000])
-                retry_locked(c.set_terminated)(run.info.run_id, "FAILED")
-            return "FAILED"
-        return run.info.status
+        exp_id = ensure_experiment(spec.experiment)
+        with run_lock(run_lock_path(spec.hash, exp_id), best_effort=True):
+            run = find_run(exp_id, spec.hash)
+            if run is None:
+                return None
+            if run.info.status == "RUNNING":
+                c = client()
+                with held():
+                    retry_locked(c.set_tag)(run.info.run_id, "caiman.error", reason[:5000])
+                    retry_locked(c.set_terminated)(run.info.run_id, "FAILED")
+                return "FAILED"
+            return run.info.status
+    except RunBusyError:
+        return "RUNNING"
     except Exception:  # the store itself may be what failed; the sweep's own record stands
         return None
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from caiman.track.run import HASH_TAG, PROGRESS_KEY
+from caiman.track.run import HASH_TAG, HOLDER_TAG, PROGRESS_KEY
 from caiman.track.store import client, retry_locked, store_exists
 
 RUN_COLUMNS = [
@@ -20,6 +20,7 @@ RUN_COLUMNS = [
     "last_success",
     "start_time",
     "end_time",
+    "holder",
 ]
 
 
@@ -54,6 +55,7 @@ def experiment_runs(experiment: str) -> pd.DataFrame:
                     "last_success": metrics.get("eval/success_rate"),
                     "start_time": run.info.start_time,
                     "end_time": run.info.end_time,
+                    "holder": tags.get(HOLDER_TAG),
                 }
             )
         page_token = page.token

@@ -21,6 +21,7 @@ from caiman.track.interrupts import held
 from caiman.track.store import client, ensure_experiment, retry_locked
 
 HASH_TAG = "caiman.hash"
+HOLDER_TAG = "caiman.holder"  # pid@host of the process training the run now (or last)
 PROGRESS_KEY = "progress/iteration"
 MAX_PARAM_CHARS = 500
 _LOOK_UP = object()  # sentinel: RunTracker.open searches for the run itself
