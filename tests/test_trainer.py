@@ -43,15 +43,32 @@ def _strip(rows):
 
 
 BOUNDED = {"train.action.bound": "tanh", "train.action.rate_penalty_on": "action"}
+PAPER_AT_SMOKE_BUDGET = {
+    "train.num_envs": 16,
+    "train.eval_interval": 3,
+    "train.eval_episodes": 16,
+    "train.eval_num_envs": 16,
+    "train.checkpoint_interval": 3,
+}
 
 
 @pytest.mark.parametrize(
-    ("method", "sets"),
-    [("caiman", {}), ("rnd_object", {}), ("caiman", {**BOUNDED, "train.policy.obs_normalization": False})],
-    ids=["caiman", "rnd_object", "caiman-bounded-raw-penalty"],
+    ("task", "method", "sets"),
+    [
+        ("single_wall", "caiman", {}),
+        ("single_wall", "rnd_object", {}),
+        ("single_wall", "caiman", {**BOUNDED, "train.policy.obs_normalization": False}),
+        # the paper profile's design at a smoke budget: the kinematic prior's CAI, the cart's rolling friction
+        ("cart", "cai_kinematic", {"profile": "paper", **PAPER_AT_SMOKE_BUDGET}),
+    ],
+    ids=["caiman", "rnd_object", "caiman-bounded-raw-penalty", "cart-cai_kinematic"],
 )
-def test_resume_continues_bit_identically(tmp_path: Path, catalog: Catalog, method: str, sets: dict) -> None:
-    spec = resolve_single(catalog, "single_wall", method, 3, "smoke", {"train.iterations": 6, **sets})
+def test_resume_continues_bit_identically(
+    tmp_path: Path, catalog: Catalog, task: str, method: str, sets: dict
+) -> None:
+    sets = dict(sets)
+    profile = sets.pop("profile", "smoke")
+    spec = resolve_single(catalog, task, method, 3, profile, {"train.iterations": 6, **sets})
     full = ListSink()
     Trainer(spec, tmp_path / "a", sink=full, nthread=1).train()
 
