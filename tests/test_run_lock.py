@@ -123,3 +123,30 @@ def test_the_lock_is_one_holder_at_a_time_and_a_busy_new_run_is_not_created(
     assert (outcome.status, outcome.run_id) == ("BUSY", None), outcome
     assert f"being trained by pid {os.getpid()}" in outcome.error
     assert _runs("adhoc") == []
+
+
+def test_status_reads_runs_with_and_without_a_holder(tmp_path: Path, monkeypatch) -> None:
+    """Two RUNNING runs of one experiment: one whose holder process is gone (INTERRUPTED) and one made
+    before runs named their holder (RUNNING: it cannot tell)."""
+    from caiman.catalog import Catalog
+    from caiman.orchestrate.expand import expand
+    from caiman.orchestrate.runlock import Holder
+    from caiman.track.run import HOLDER_TAG, RunTracker
+
+    use_store(tmp_path, monkeypatch)
+    registry = write_experiment(
+        tmp_path / "catalog",
+        "two",
+        [{"tasks": ["single_object"], "methods": ["heuristics"]}],
+        seeds=[0, 1],
+        profiles={"smoke": {"seeds": [0, 1]}},
+    )
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    first, second = expand(Catalog([registry]), "two")
+    RunTracker.open(first).set_tags({HOLDER_TAG: str(Holder(dead.pid, socket.gethostname()))})
+    RunTracker.open(second)  # no holder tag
+    status = run_cli("--catalog", str(registry), "status", "two")
+    assert status.code == 0, status.out + status.err
+    assert "1 interrupted, 1 running" in status.out, status.out
+    assert f"INTERRUPTED {first.run_name} [{first.hash}]" in status.out

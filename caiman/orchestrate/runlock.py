@@ -33,9 +33,12 @@ class Holder:
         return cls(os.getpid(), socket.gethostname())
 
     @classmethod
-    def parse(cls, text: str | None) -> Holder | None:
-        """A holder from its `pid@host` form (None for anything else)."""
-        pid, _, host = (text or "").strip().partition("@")
+    def parse(cls, text: object) -> Holder | None:
+        """A holder from its `pid@host` form (None for anything else: a run without the tag reads
+        as None or NaN from a table)."""
+        if not isinstance(text, str):
+            return None
+        pid, _, host = text.strip().partition("@")
         return cls(int(pid), host) if pid.isdigit() and host else None
 
     def describe(self) -> str:

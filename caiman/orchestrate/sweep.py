@@ -35,12 +35,6 @@ class RunState:
     error: str | None = None
     eta_s: float | None = None
 
-    @property
-    def done(self) -> bool:
-        return self.status in ("FINISHED", "SKIPPED", "BUSY") or (
-            self.status == "FAILED" and self.error is not None
-        )
-
 
 @dataclass
 class SweepResult:
