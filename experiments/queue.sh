@@ -13,7 +13,8 @@
 # so edits to the working checkout do not reach running trainings. STORE_DIR gets mlflow.db, the
 # runs' work folders (runs/), the queue's log in queue-NAME.log (every step's sweep output) and its
 # process group in queue-NAME.pgid, NAME the first step's experiment (files per queue, so two queues
-# can share a store, even with steps of the same experiment, without interleaving their logs). WORKERS (default 2) runs in parallel per step; THREADS (default: the cores split over
+# can share a store, even with steps of the same experiment, without interleaving their logs).
+# WORKERS (default 2) runs in parallel per step; THREADS (default: the cores split over
 # WORKERS) threads per run, so two queues can share the machine (e.g. WORKERS=1 THREADS=1 each on two
 # cores); SWEEP_ARGS sweep options for every step; WAIT=1 runs the steps in the foreground
 # (no process group file).

@@ -32,13 +32,11 @@ def _runs(experiment: str) -> list:
 
 
 def _run():
-    from caiman.track.query import experiment_runs
-
     try:
-        runs = experiment_runs("one")
+        runs = _runs("one")
     except Exception:  # the store may be busy or not created yet
         return None
-    return next(runs.itertuples(), None)
+    return runs[0] if runs else None
 
 
 def test_a_run_another_process_trains_is_left_to_it_and_a_dead_ones_is_flagged(

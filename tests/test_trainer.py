@@ -53,21 +53,19 @@ PAPER_AT_SMOKE_BUDGET = {
 
 
 @pytest.mark.parametrize(
-    ("task", "method", "sets"),
+    ("task", "method", "profile", "sets"),
     [
-        ("single_wall", "caiman", {}),
-        ("single_wall", "rnd_object", {}),
-        ("single_wall", "caiman", {**BOUNDED, "train.policy.obs_normalization": False}),
+        ("single_wall", "caiman", "smoke", {}),
+        ("single_wall", "rnd_object", "smoke", {}),
+        ("single_wall", "caiman", "smoke", {**BOUNDED, "train.policy.obs_normalization": False}),
         # the paper profile's design at a smoke budget: the kinematic prior's CAI, the cart's rolling friction
-        ("cart", "cai_kinematic", {"profile": "paper", **PAPER_AT_SMOKE_BUDGET}),
+        ("cart", "cai_kinematic", "paper", PAPER_AT_SMOKE_BUDGET),
     ],
     ids=["caiman", "rnd_object", "caiman-bounded-raw-penalty", "cart-cai_kinematic"],
 )
 def test_resume_continues_bit_identically(
-    tmp_path: Path, catalog: Catalog, task: str, method: str, sets: dict
+    tmp_path: Path, catalog: Catalog, task: str, method: str, profile: str, sets: dict
 ) -> None:
-    sets = dict(sets)
-    profile = sets.pop("profile", "smoke")
     spec = resolve_single(catalog, task, method, 3, profile, {"train.iterations": 6, **sets})
     full = ListSink()
     Trainer(spec, tmp_path / "a", sink=full, nthread=1).train()
