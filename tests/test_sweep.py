@@ -196,6 +196,67 @@ def test_finished_caiman_runs_register_their_residual(store) -> None:
     assert not c.search_model_versions("name = 'residual-single_object' and run_id = 'x'")
 
 
+def test_an_export_carries_the_residuals_a_lost_store_gets_back(store, tmp_path: Path, monkeypatch) -> None:
+    """The report exports each finished CAIMAN run's registered residual byte for byte, and a rebuild
+    elsewhere carries them. After the store is lost, `restore-residuals` registers them again: `run:<hash>`
+    and `seed<k>` resolve to the trained weights (what transfer pins), in no training run; a second
+    restore adds nothing; a damaged file or a folder without residuals is refused, exit 2, nothing written."""
+    from caiman.report import build_report
+    from caiman.report.residuals import MANIFEST, MODEL_FILE
+    from caiman.spec import run_alias
+    from caiman.track.models import RESTORED_TAG, resolve_residual
+    from caiman.track.store import client
+
+    monkeypatch.setenv("CAIMAN_CATALOG", str(store.registry))
+    out = build_report(EXPERIMENT, None, tmp_path / "export", render_tasks=False).out
+    caiman = {s.hash: s for s in store.specs if s.method.name == "caiman"}
+    assert sorted(p.name for p in (out / "residuals").iterdir()) == sorted(caiman)
+    for spec_hash in caiman:
+        _, registered = resolve_residual("single_object", run_alias(spec_hash))
+        assert (out / "residuals" / spec_hash / MODEL_FILE).read_bytes() == registered.read_bytes()
+    rebuilt = build_report(
+        EXPERIMENT, None, tmp_path / "rebuilt", source=out / "histories.csv", render_tasks=False
+    ).out
+    for spec_hash in caiman:
+        for name in (MODEL_FILE, MANIFEST):
+            assert (rebuilt / "residuals" / spec_hash / name).read_bytes() == (
+                out / "residuals" / spec_hash / name
+            ).read_bytes()
+    monkeypatch.delenv("CAIMAN_CATALOG")
+
+    damaged = tmp_path / "damaged"
+    shutil.copytree(out, damaged)
+    first = sorted(caiman)[0]
+    with open(damaged / "residuals" / first / MODEL_FILE, "ab") as f:
+        f.write(b"\0")
+    (tmp_path / "fresh").mkdir()
+    use_store(tmp_path / "fresh", monkeypatch)
+    c = client()
+    for folder, says in ((damaged, "sha256"), (tmp_path / "fresh", "no exported residuals")):
+        bad = run_cli("restore-residuals", str(folder))
+        assert bad.code == 2 and len(bad.err.strip().splitlines()) == 1 and says in bad.err, bad.err
+        assert "Traceback" not in bad.out + bad.err
+    assert c.search_registered_models() == [] and [e.name for e in c.search_experiments()] == ["Default"]
+
+    res = run_cli("restore-residuals", str(out))
+    assert res.code == 0, res.err
+    assert f"2 of 2 residuals restored from {out}" in res.out
+    for spec_hash, spec in caiman.items():
+        for alias in (run_alias(spec_hash), f"seed{spec.seed}"):
+            version, path = resolve_residual("single_object", alias)
+            _assert_same_weights(
+                torch.load(path, weights_only=False)["state_dict"], _final_dynamics(store.folder, spec)
+            )
+        mv = c.get_model_version("residual-single_object", version)
+        assert mv.tags["caiman.hash"] == spec_hash and spec_hash in mv.tags[RESTORED_TAG]
+    assert _runs().empty  # the restored models' runs are not runs of the experiment
+    again = run_cli("restore-residuals", str(out / "residuals"))
+    assert (
+        again.code == 0 and "0 of 2 residuals restored" in again.out and "in the store already" in again.out
+    )
+    assert len(c.search_model_versions("name = 'residual-single_object'")) == 2
+
+
 def _final_dynamics(folder: Path, spec) -> dict[str, torch.Tensor]:
     state = torch.load(run_checkpoint(folder / ".caiman" / "runs", spec.hash), weights_only=False)
     assert state["iteration"] == spec.train.iterations

@@ -338,3 +338,31 @@ def transfer(
     _echo_left(result)
     if result.failed:
         raise typer.Exit(1)
+
+
+def restore_residuals(
+    folder: Annotated[
+        Path, typer.Argument(help="an exported report folder (reports/EXPERIMENT) or its residuals/")
+    ],
+) -> None:
+    """Register the residual models an exported report carries (residuals/<hash>/model.pt) in the
+    configured store, each as its run registered it: for transfer after the store was lost."""
+    from caiman.report.residuals import MODEL_FILE, read_exported_residuals
+    from caiman.track.models import has_residual, model_name, restore_residual
+    from caiman.track.store import check_reachable, store_line
+
+    exported = read_exported_residuals(folder)  # every file checked before anything is written
+    check_reachable()
+    typer.echo(store_line(), err=True)
+    restored = 0
+    for res in exported:
+        what = f"{model_name(res.task)} seed {res.seed} [{res.profile}] run:{res.hash}"
+        if has_residual(res.task, res.hash):
+            typer.echo(f"{what}: in the store already")
+            continue
+        version = restore_residual(
+            res.folder / MODEL_FILE, res.task, res.seed, res.hash, res.profile, res.origin
+        )
+        restored += 1
+        typer.echo(f"{what}: restored as version {version}")
+    typer.echo(f"{restored} of {len(exported)} residuals restored from {folder}")

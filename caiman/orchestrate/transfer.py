@@ -108,6 +108,7 @@ def residual_hint(catalog: Catalog, spec: RunSpec) -> str:
         return (
             f"its source run {source}/caiman/s{spec.seed} [{spec.profile}] has not finished: `caiman sweep "
             f"{pins[0]} --task {source} --method caiman --seed {spec.seed} --profile {spec.profile}` trains "
+            f"it, `caiman restore-residuals reports/{pins[0]}` registers it from an export that carries "
             "it (or pass --alias latest)"
         )
     producers = [

@@ -18,6 +18,7 @@ from caiman.report.data import FINISHED, MISSING, Collected, collect, exported_o
 from caiman.report.export import read_histories, write_histories
 from caiman.report.figures import cai_contact_figure, save, success_figure
 from caiman.report.manifest import MANIFEST_FILE, Manifest, read_manifest, set_args, set_words, write_manifest
+from caiman.report.residuals import export_residuals
 from caiman.report.sources import HISTORIES_FILE, ReportSource, choose_source
 from caiman.report.stats import BOOTSTRAP_REPS, mean_curves, summarise
 from caiman.report.style import PAPER_EXPERIMENTS, reference_variant, styles, task_title
@@ -67,7 +68,8 @@ def build_report(
 ) -> ReportResult:
     """Write success.png/.pdf, summary.csv/.md, aggregate.csv, missing.csv, histories.csv with its
     export.json (experiment, profile, overrides), README.md (plus tasks/<task>.png and cai_contact.png
-    when available) into `out` (default reports/<experiment>).
+    when available, and residuals/ for finished runs that registered a residual model) into `out`
+    (default reports/<experiment>).
 
     `source`: "mlflow" (the configured store) or the path of an exported histories.csv. `profile`: None
     takes the experiment's default profile, or the profile its runs were made with if the default has none.
@@ -109,6 +111,7 @@ def build_report(
     pictures = render_task_pictures(collected, out, notes) if render_tasks else {}
     files += [out / p for p in pictures.values()]
     files += carry_trace(source, out)
+    files += export_residuals(collected, source, out)
     cai_fig = cai_contact_from_trace(out, notes)
     figures = {"Success rate": SUCCESS_FIGURE}
     if cai_fig is not None:

@@ -149,3 +149,55 @@ def check_in_store(c, mv, field: str = "--from") -> None:
             field,
             f"{where} points at {mv.source}, outside its run's artifacts ({root}); refusing to load it",
         )
+
+
+RESTORED_EXPERIMENT = "restored-residuals"  # the MLflow experiment holding the runs of restored models
+RESTORED_TAG = "caiman.restored_from"
+
+
+def has_residual(task: str, spec_hash: str) -> bool:
+    """Whether the store holds a version of `residual-<task>` registered for spec hash `spec_hash`."""
+    versions = retry_locked(client().search_model_versions)(f"name = '{model_name(task)}'")
+    return any(v.tags.get("caiman.hash") == spec_hash for v in versions)
+
+
+def restore_residual(model: Path, task: str, seed: int, spec_hash: str, profile: str, origin: str) -> str:
+    """Register the residual file `model` (a model.pt exported from another store) as a new version
+    of `residual-<task>` for spec hash `spec_hash`, so `run:<hash>`, `seed<k>` and `latest` resolve to
+    it as to the version its run registered. Its files are the artifacts of a run of its own in the
+    RESTORED_EXPERIMENT (tagged RESTORED_TAG = `origin`, and without caiman.hash: it is no training
+    run, so no sweep takes or copies it for one); returns the version. A restore cut off midway leaves
+    that run FAILED and no version."""
+    from caiman.track.store import ensure_experiment
+
+    c = client()
+    exp_id = ensure_experiment(RESTORED_EXPERIMENT, "residual models restored from exported reports")
+    tags = {
+        RESTORED_TAG: origin,
+        "caiman.restored_hash": spec_hash,
+        "caiman.task": task,
+        "caiman.seed": str(seed),
+    }
+    run = retry_locked(c.create_run)(exp_id, run_name=f"{task}/caiman/s{seed} {spec_hash}", tags=tags)
+    run_id = run.info.run_id
+    try:
+        retry_locked(c.log_artifact)(run_id, str(model), "dynamics")
+        version = register_version(
+            c,
+            run_id,
+            model_name(task),
+            "dynamics",
+            {
+                "caiman.hash": spec_hash,
+                "caiman.seed": str(seed),
+                "caiman.profile": profile,
+                RESTORED_TAG: origin,
+            },
+            seed,
+            f"CAIMAN residual dynamics learnt on {task}",
+        )
+    except BaseException:
+        retry_locked(c.set_terminated)(run_id, "FAILED")
+        raise
+    retry_locked(c.set_terminated)(run_id, "FINISHED")
+    return version
