@@ -18,6 +18,7 @@ from pathlib import Path
 
 from caiman.errors import SpecError
 from caiman.report.data import Collected, from_store
+from caiman.spec import RunSpec, run_alias
 
 RESIDUALS_DIR = "residuals"
 MANIFEST = "residual.json"
@@ -47,7 +48,7 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def _residual_hashes(collected: Collected) -> dict[str, object]:
+def _residual_hashes(collected: Collected) -> dict[str, RunSpec]:
     """hash -> RunSpec of the finished runs whose method trains a residual."""
     done = set(collected.finished["hash"])
     return {s.hash: s for s in collected.specs if s.method.dynamics == "residual" and s.hash in done}
@@ -80,9 +81,8 @@ def export_residuals(collected: Collected, source: str | Path, out: Path) -> lis
     return written
 
 
-def _from_store(spec, target: Path, experiment: str) -> list[Path]:
+def _from_store(spec: RunSpec, target: Path, experiment: str) -> list[Path]:
     """target/model.pt and residual.json from the store's version of `spec`'s residual (none: [])."""
-    from caiman.spec import run_alias
     from caiman.track.models import model_name, resolve_residual
 
     try:
