@@ -349,11 +349,11 @@ def restore_residuals(
     configured store, each as its run registered it: for transfer after the store was lost."""
     from caiman.report.residuals import MODEL_FILE, read_exported_residuals
     from caiman.track.models import has_residual, model_name, restore_residual
-    from caiman.track.store import check_reachable, store_line
+    from caiman.track.store import check_reachable, tracking_uri
 
     exported = read_exported_residuals(folder)  # every file checked before anything is written
     check_reachable()
-    typer.echo(store_line(), err=True)
+    typer.echo(f"store: {tracking_uri()}", err=True)  # written to: created if missing
     restored = 0
     for res in exported:
         what = f"{model_name(res.task)} seed {res.seed} [{res.profile}] run:{res.hash}"
