@@ -36,7 +36,6 @@ class ExportedResidual:
     hash: str
     profile: str
     experiment: str
-    sha256: str
 
     @property
     def origin(self) -> str:
@@ -154,5 +153,4 @@ def _read_one(path: Path) -> ExportedResidual:
         data["hash"],
         data["profile"],
         data["experiment"],
-        data["sha256"],
     )

@@ -64,7 +64,7 @@ def resolve_version(
         if alias == "latest" or pinned is not None:
             versions = retry_locked(c.search_model_versions)(f"name = '{name}'")
             if pinned is not None:
-                versions = [v for v in versions if v.tags.get("caiman.hash") == pinned]
+                versions = _of_run(versions, pinned)
             versions = [v for v in versions if _has_tags(v, tags)]
             if not versions:
                 raise LookupError
@@ -82,6 +82,11 @@ def resolve_version(
     return str(mv.version), Path(local) / filename
 
 
+def _of_run(versions: list, spec_hash: str) -> list:
+    """The versions registered for spec hash `spec_hash` (by its run, a copy of it or a restore)."""
+    return [v for v in versions if v.tags.get("caiman.hash") == spec_hash]
+
+
 def _has_tags(mv, tags: dict[str, str] | None) -> bool:
     return all(mv.tags.get(k) == v for k, v in (tags or {}).items())
 
@@ -93,14 +98,16 @@ def model_version(name: str, version: str):
 
 def register_residual(c, run_id: str, spec: RunSpec) -> str:
     """A new version of `residual-<task>` from the run's `dynamics/` artifacts; returns the version."""
+    return _register_residual(c, run_id, spec.task.name, spec.seed, spec.hash, spec.profile)
+
+
+def _register_residual(
+    c, run_id: str, task: str, seed: int, spec_hash: str, profile: str, extra: dict[str, str] | None = None
+) -> str:
+    """The one place a residual version gets its tags, for a trained run's and a restored file's alike."""
+    tags = {"caiman.hash": spec_hash, "caiman.seed": str(seed), "caiman.profile": profile, **(extra or {})}
     return register_version(
-        c,
-        run_id,
-        model_name(spec.task.name),
-        "dynamics",
-        {"caiman.hash": spec.hash, "caiman.seed": str(spec.seed), "caiman.profile": spec.profile},
-        spec.seed,
-        f"CAIMAN residual dynamics learnt on {spec.task.name}",
+        c, run_id, model_name(task), "dynamics", tags, seed, f"CAIMAN residual dynamics learnt on {task}"
     )
 
 
@@ -158,7 +165,7 @@ RESTORED_TAG = "caiman.restored_from"
 def has_residual(task: str, spec_hash: str) -> bool:
     """Whether the store holds a version of `residual-<task>` registered for spec hash `spec_hash`."""
     versions = retry_locked(client().search_model_versions)(f"name = '{model_name(task)}'")
-    return any(v.tags.get("caiman.hash") == spec_hash for v in versions)
+    return bool(_of_run(versions, spec_hash))
 
 
 def restore_residual(model: Path, task: str, seed: int, spec_hash: str, profile: str, origin: str) -> str:
@@ -182,20 +189,7 @@ def restore_residual(model: Path, task: str, seed: int, spec_hash: str, profile:
     run_id = run.info.run_id
     try:
         retry_locked(c.log_artifact)(run_id, str(model), "dynamics")
-        version = register_version(
-            c,
-            run_id,
-            model_name(task),
-            "dynamics",
-            {
-                "caiman.hash": spec_hash,
-                "caiman.seed": str(seed),
-                "caiman.profile": profile,
-                RESTORED_TAG: origin,
-            },
-            seed,
-            f"CAIMAN residual dynamics learnt on {task}",
-        )
+        version = _register_residual(c, run_id, task, seed, spec_hash, profile, {RESTORED_TAG: origin})
     except BaseException:
         retry_locked(c.set_terminated)(run_id, "FAILED")
         raise
