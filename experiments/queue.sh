@@ -12,8 +12,10 @@
 # CODE_DIR: a clone with its own .venv (`git clone . /tmp/frozen && make -C /tmp/frozen install`),
 # so edits to the working checkout do not reach running trainings. STORE_DIR gets mlflow.db, the
 # runs' work folders (runs/), the queue's log in queue-NAME.log (every step's sweep output) and its
-# process group in queue-NAME.pgid, NAME the first step's experiment (files per queue, so two queues
-# can share a store, even with steps of the same experiment, without interleaving their logs).
+# process group in queue-NAME.pgid, NAME the first step's experiment, or NAME-2, NAME-3, ... while a
+# queue of that name is alive (files per queue, so two queues can share a store, even with steps of
+# the same experiment, without interleaving their logs; a dead queue's name is taken again, its log
+# appended to).
 # WORKERS (default 2) runs in parallel per step; THREADS (default: the cores split over
 # WORKERS) threads per run, so two queues can share the machine (e.g. WORKERS=1 THREADS=1 each on two
 # cores); SWEEP_ARGS sweep options for every step; WAIT=1 runs the steps in the foreground
@@ -30,7 +32,11 @@ done
 [ -x "$1/.venv/bin/caiman" ] || { echo "error: CODE_DIR $1: no .venv/bin/caiman (make install there)" >&2; exit 2; }
 code=$(cd "$1" && pwd) store=$(mkdir -p "$2" && cd "$2" && pwd)
 read -r first _ <<< "$3"
-pgid_file="$store/queue-$(basename "$first" .yaml).pgid"
+base="$store/queue-$(basename "$first" .yaml)" n=1
+pgid_file="$base.pgid"
+while [ -s "$pgid_file" ] && kill -0 -- "-$(cat "$pgid_file")" 2>/dev/null; do
+  n=$((n + 1)) pgid_file="$base-$n.pgid"
+done
 log="${pgid_file%.pgid}.log"
 shift 2
 run_all() {

@@ -76,3 +76,22 @@ def test_a_missing_experiment_is_refused_before_anything_starts(tmp_path: Path) 
         == f"error: step 'experiments/nope.yaml --seed 0': no experiment YAML experiments/nope.yaml in {REPO}"
     )
     assert not store.exists()
+
+
+def test_a_second_queue_of_the_same_experiment_gets_its_own_log(tmp_path: Path) -> None:
+    """While a queue named after smoke is alive, the next one logs to queue-smoke-2.log; once it is
+    gone, its name is free again. (The step fails at once on a bad task: only the naming is tested.)"""
+    store = tmp_path / "store"
+    store.mkdir()
+    step = "experiments/smoke.yaml --task nope"
+    alive = subprocess.Popen(["sleep", "60"], start_new_session=True)  # stands for a running queue
+    try:
+        (store / "queue-smoke.pgid").write_text(f"{alive.pid}\n")
+        assert _queue(store, step).returncode == 0
+        assert not (store / "queue-smoke.log").exists()
+        assert f"start {step}" in (store / "queue-smoke-2.log").read_text()
+    finally:
+        alive.kill()
+        alive.wait()
+    assert _queue(store, step).returncode == 0
+    assert f"start {step}" in (store / "queue-smoke.log").read_text()
