@@ -7,6 +7,7 @@ the next sweep resumes the run to a complete history."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -148,3 +149,5 @@ def test_status_reads_runs_with_and_without_a_holder(tmp_path: Path, monkeypatch
     assert status.code == 0, status.out + status.err
     assert "1 interrupted, 1 running" in status.out, status.out
     assert f"INTERRUPTED {first.run_name} [{first.hash}]" in status.out
+    # no checkpoint was written: its duration is unknown, not 0 s
+    assert re.search(rf"{first.hash} │ INTERRUPTED │ \S+\s+│ -\s+│ -\s+│", status.out), status.out

@@ -237,7 +237,7 @@ def status(
             holder = Holder.parse(row.holder)
             if state == "RUNNING" and holder is not None and gone(holder):
                 state = "INTERRUPTED"  # its process on this machine is gone; the store was not told
-                end = _mtime_ms(run_workdir(spec.hash, row.run_id) / CHECKPOINT) or row.start_time
+                end = _mtime_ms(run_workdir(spec.hash, row.run_id) / CHECKPOINT)  # None: no checkpoint
                 interrupted.append(f"  INTERRUPTED {spec.run_name} [{spec.hash}] run {row.run_id}")
             if state == "FINISHED":
                 why = missing_history(row.run_id, spec.train.iterations, spec.train.eval_interval)
@@ -248,7 +248,7 @@ def status(
                 state,
                 f"{row.iteration}/{spec.train.iterations}",
                 success,
-                _fmt_s((end - row.start_time) / 1000),
+                "-" if end is None else _fmt_s((end - row.start_time) / 1000),
             ]
         counts[cells[0]] = counts.get(cells[0], 0) + 1
         table.add_row(spec.task.name, spec.variant, str(spec.seed), spec.hash, *cells)
