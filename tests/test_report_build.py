@@ -244,6 +244,35 @@ def test_a_store_missing_exported_runs_never_overwrites_them(tiny, tmp_path, mon
     assert not ((h["variant"] == "caiman") & (h["task"] == "single_object") & h["seed"].isin(lost)).any()
 
 
+def test_a_run_whose_curve_changed_since_its_export_is_named(tiny, tmp_path, monkeypatch) -> None:
+    """The same spec hashes written again into another store: the nine equal curves give no note, the
+    changed one is named (hash, iteration, new and old values) in the notes and summary.md."""
+    root, _ = tiny
+    use_registry(monkeypatch, tmp_path / "registry")
+    client = use_store(monkeypatch, tmp_path / "again")
+    changed = next(
+        s for s in specs("report-tiny") if (s.task.name, s.variant, s.seed) == ("single_wall", "caiman", 1)
+    )
+    for spec in specs("report-tiny"):
+        key = (spec.task.name, spec.variant)
+        if spec.seed in CURVES.get(key, {}):
+            curve = CURVES[key][spec.seed]
+            write_run(client, spec, [0.25, 0.625, 0.75] if spec.hash == changed.hash else curve)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "histories.csv").write_bytes((root / "report" / "histories.csv").read_bytes())
+
+    result = build_report("report-tiny", None, out, render_tasks=False)
+    notes = [n for n in result.notes if "differs from the export" in n]
+    assert len(notes) == 1 and changed.hash in notes[0], result.notes
+    assert "first at iteration 2 (success 0.625 vs 0.5" in notes[0]
+    assert changed.hash in (out / "summary.md").read_text()
+
+    # the written export now holds the new curve: rebuilding from the same store says nothing more
+    again = build_report("report-tiny", None, out, render_tasks=False)
+    assert not [n for n in again.notes if "differs from the export" in n]
+
+
 def test_readme_embeds_figures_command_and_hashes(tiny) -> None:
     root, _ = tiny
     readme = (root / "report" / "README.md").read_text()

@@ -14,7 +14,8 @@ from matplotlib.figure import Figure
 
 from caiman.catalog import Catalog
 from caiman.errors import SpecError
-from caiman.report.data import FINISHED, MISSING, Collected, collect, exported_only, from_store
+from caiman.report.data import FINISHED, MISSING, Collected, collect, exported_only, from_store, relative
+from caiman.report.drift import changed_runs, drift_notes
 from caiman.report.export import read_histories, write_histories
 from caiman.report.figures import cai_contact_figure, save, success_figure
 from caiman.report.manifest import MANIFEST_FILE, Manifest, read_manifest, set_args, set_words, write_manifest
@@ -77,7 +78,8 @@ def build_report(
 
     Built from the store over an out/histories.csv holding finished runs the store does not (a lost
     or fresh store): `keep_exported` True keeps those runs (from the export), False drops them, None
-    refuses with a SpecError before anything is written.
+    refuses with a SpecError before anything is written. A finished run whose curve differs from the
+    one out/histories.csv holds for its hash gets a note (caiman.report.drift).
     """
     out = Path(out) if out is not None else Path("reports") / Path(experiment).stem
     previous = out / HISTORIES_FILE
@@ -87,8 +89,12 @@ def build_report(
     )  # read first: `source` may be out/histories.csv
     if from_store(source) and keep_exported is None:
         refuse_loss(collected, previous)
+    drift = []
+    if from_store(source) and previous.is_file():  # read before it is written over
+        changed = changed_runs(collected.histories, read_histories(previous), collected.experiment)
+        drift = drift_notes(changed, relative(previous))
     out.mkdir(parents=True, exist_ok=True)
-    notes = data_notes(collected) + manifest_notes(source, overrides or {})
+    notes = data_notes(collected) + manifest_notes(source, overrides or {}) + drift
     finished = collected.finished
     variants = list(
         dict.fromkeys(zip(collected.expected["variant"], collected.expected["label"], strict=True))
