@@ -7,23 +7,18 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from caiman.report.data import FINISHED
-
-CURVE_COLUMNS = ("iteration", "success", "final_distance")
+from caiman.report.data import FINISHED, export_runs
 
 
 def changed_runs(new: pd.DataFrame, previous: pd.DataFrame, experiment: str) -> dict[str, str]:
     """hash -> where its curve first differs, for each run FINISHED in both histories frames of
     `experiment` (floats compared exactly: exports round-trip them)."""
+    mine, theirs = _finished_curves(new, experiment), _finished_curves(previous, experiment)
     out = {}
-    old = _finished(previous, experiment)
-    for spec_hash, mine in _finished(new, experiment).groupby("hash", sort=True):
-        theirs = old[old["hash"] == spec_hash]
-        if theirs.empty:
-            continue
-        where = _first_difference(_curve(mine), _curve(theirs))
+    for spec_hash in sorted(mine.keys() & theirs.keys()):
+        where = _first_difference(mine[spec_hash], theirs[spec_hash])
         if where is not None:
-            out[str(spec_hash)] = where
+            out[spec_hash] = where
     return out
 
 
@@ -36,12 +31,10 @@ def drift_notes(changed: dict[str, str], previous: str) -> list[str]:
     ]
 
 
-def _finished(frame: pd.DataFrame, experiment: str) -> pd.DataFrame:
-    return frame[(frame["experiment"] == experiment) & (frame["status"] == FINISHED)]
-
-
-def _curve(rows: pd.DataFrame) -> np.ndarray:
-    return rows.sort_values("iteration")[list(CURVE_COLUMNS)].to_numpy(dtype=float)
+def _finished_curves(frame: pd.DataFrame, experiment: str) -> dict[str, np.ndarray]:
+    runs, curves = export_runs(frame, experiment)
+    done = set(runs.loc[runs["status"] == FINISHED, "hash"])
+    return {h: c.sort_values("iteration").to_numpy(dtype=float) for h, c in curves.items() if h in done}
 
 
 def _first_difference(mine: np.ndarray, theirs: np.ndarray) -> str | None:
