@@ -47,7 +47,8 @@ run_all() {
     (cd "$code" && MLFLOW_TRACKING_URI="sqlite:///$store/mlflow.db" CAIMAN_WORKDIR="$store/runs" \
       OMP_WAIT_POLICY=PASSIVE .venv/bin/caiman sweep "$exp" --workers "${WORKERS:-2}" ${THREADS:+--threads "$THREADS"} \
       $args ${SWEEP_ARGS:-} --no-gifs) >> "$log" 2>&1
-    echo "=== $(date -Is) end $step rc=$?" >> "$log"
+    rc=$?  # before $(date) below resets it
+    echo "=== $(date -Is) end $step rc=$rc" >> "$log"
   done
 }
 export -f run_all

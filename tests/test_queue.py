@@ -80,7 +80,7 @@ def test_a_missing_experiment_is_refused_before_anything_starts(tmp_path: Path) 
 
 def test_a_second_queue_of_the_same_experiment_gets_its_own_log(tmp_path: Path) -> None:
     """While a queue named after smoke is alive, the next one logs to queue-smoke-2.log; once it is
-    gone, its name is free again. (The step fails at once on a bad task: only the naming is tested.)"""
+    gone, its name is free again. The step fails at once on a bad task, and its end line says so."""
     store = tmp_path / "store"
     store.mkdir()
     step = "experiments/smoke.yaml --task nope"
@@ -89,7 +89,8 @@ def test_a_second_queue_of_the_same_experiment_gets_its_own_log(tmp_path: Path) 
         (store / "queue-smoke.pgid").write_text(f"{alive.pid}\n")
         assert _queue(store, step).returncode == 0
         assert not (store / "queue-smoke.log").exists()
-        assert f"start {step}" in (store / "queue-smoke-2.log").read_text()
+        second = (store / "queue-smoke-2.log").read_text()
+        assert f"start {step}" in second and f"end {step} rc=2" in second, second
     finally:
         alive.kill()
         alive.wait()
