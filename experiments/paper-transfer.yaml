@@ -6,8 +6,10 @@
 # (30-57 min per 1500-iteration run on one core of the machine of 2026-12-24, 87-89 on the earlier
 # one; why: that file). Run: `caiman sweep
 # paper-transfer` (resumable); the order that tests the paper's claims soonest: experiments/README.md.
-description: Fig. 8 - CAIMAN on single_wall_random_target, from scratch vs. pretrained residual, 3 seeds.
-seeds: [0, 1, 2]
+description: Fig. 8 - CAIMAN on single_wall_random_target, from scratch vs. pretrained residual, 5 seeds.
+# 5 seeds, not the paper's 3: with seeds 0-2 the verdict hung on one seed (pretrained 0.000 / 0.000 /
+# 0.540, scratch 0.000 x3), and the rule for such a claim is two more seeds (5 in all).
+seeds: [0, 1, 2, 3, 4]
 groups:
   - tasks: [single_wall_random_target]
     methods: [caiman]

@@ -160,7 +160,12 @@ CASES = [
         "transfer seed without a source run",
         ["transfer", "--from", "single_wall", "--seeds", "5"],
         {},
-        ["--seeds", "paper-fig4 has no run single_wall/caiman/s5", "its seeds: 0, 1, 2", "--alias latest"],
+        [
+            "--seeds",
+            "paper-fig4 has no run single_wall/caiman/s5",
+            "its seeds: 0, 1, 2, 3, 4",
+            "--alias latest",
+        ],
     ),
     (
         "unreachable tracking server",

@@ -31,9 +31,9 @@ def test_show_paper_fig4(cli) -> None:
     res = cli("show", "paper-fig4")
     assert res.code == 0, res.err
     rows = [line for line in res.out.splitlines() if line.startswith("│")]
-    assert len(rows) == 54
+    assert len(rows) == 56
     hashes = {row.split("│")[-2].strip() for row in rows}
-    assert len(hashes) == 54 and all(len(h) == 12 for h in hashes)
+    assert len(hashes) == 56 and all(len(h) == 12 for h in hashes)
 
 
 def test_show_with_profile_and_set(cli) -> None:

@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 from scipy import stats as sps
 
+from caiman.catalog import Catalog
 from caiman.report import build_report, read_histories
 from caiman.report.figures import NO_RUNS_TEXT
 from caiman.report.manifest import read_manifest
@@ -333,6 +334,10 @@ def test_duplicate_runs_of_a_hash_prefer_the_finished_one(tmp_path, monkeypatch)
     assert (row.task, row.variant, row.final_mean) == (spec.task.name, spec.variant, 1.0)
 
 
+# runs today's experiments hold beyond the archived ones: single_wall CAIMAN's and paper-transfer's seeds 3-4
+ADDED_SEEDS = {"paper-fig4": 2, "paper-cart": 0, "paper-transfer": 4}
+
+
 @pytest.mark.parametrize("experiment", ["paper-fig4", "paper-cart", "paper-transfer"])
 def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path, monkeypatch) -> None:
     """The archived first-reproduction exports were made with 128 envs, the axis-aligned box friction,
@@ -341,7 +346,10 @@ def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path,
     run matches its spec and the tables come out byte-identical; under the current paper profile and
     physics none does (a new sweep retrains every run)."""
     monkeypatch.delenv("CAIMAN_CATALOG", raising=False)
-    committed = REPO / "reports" / "archive" / "first-reproduction" / experiment
+    archive = REPO / "reports" / "archive" / "first-reproduction"
+    committed = archive / experiment
+    # the experiments as these runs were made (3 seeds each); today's paper-fig4 and paper-transfer add seeds
+    then = Catalog([archive])
     # and the cart's rolling friction before the coasting rule (a box's default, so no-op on boxes)
     legacy = {
         "train.num_envs": 128,
@@ -357,13 +365,29 @@ def test_committed_reports_rebuild_with_their_physics(experiment: str, tmp_path,
     # what `caiman report --from-export` is told to apply is what the export says its runs were made with
     assert read_manifest(committed / "histories.csv").overrides.items() <= legacy.items()
     res = build_report(
-        experiment, None, tmp_path / "old", committed / "histories.csv", render_tasks=False, overrides=legacy
+        experiment,
+        None,
+        tmp_path / "old",
+        committed / "histories.csv",
+        render_tasks=False,
+        overrides=legacy,
+        catalog=then,
     )
     assert res.finished == res.expected
     for name in ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv"):
         assert (tmp_path / "old" / name).read_bytes() == (committed / name).read_bytes(), name
     now = build_report(experiment, None, tmp_path / "new", committed / "histories.csv", render_tasks=False)
     assert now.finished == 0
+    # today's experiment holds every archived run under the same hash, and its added seeds as missing
+    grown = build_report(
+        experiment,
+        None,
+        tmp_path / "grown",
+        committed / "histories.csv",
+        render_tasks=False,
+        overrides=legacy,
+    )
+    assert grown.finished == res.finished and grown.expected - res.expected == ADDED_SEEDS[experiment]
 
 
 # the rerun's exports (issue 24), committed as its runs finish; paper-fig4's runs come first
@@ -414,6 +438,7 @@ def test_the_rerun_without_the_arena_rebuilds_with_its_override(
         histories,
         render_tasks=False,
         overrides=manifest.overrides,
+        catalog=Catalog([committed.parent]),  # the experiment as these runs were made
     )
     for name in ("summary.csv", "aggregate.csv", "missing.csv", "histories.csv"):
         assert (tmp_path / "again" / name).read_bytes() == (committed / name).read_bytes(), name

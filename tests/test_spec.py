@@ -88,10 +88,14 @@ def test_task_w1_flows_into_the_run(catalog: Catalog) -> None:
     assert expand(catalog, "paper-fig4", cli_sets={"method.w1": 7.0})[0].method.w1 == 7.0
 
 
-def test_paper_fig4_expands_to_54_distinct_runs(catalog: Catalog) -> None:
+def test_paper_fig4_expands_to_56_distinct_runs(catalog: Catalog) -> None:
+    """Six methods x three tasks x seeds 0-2, and single_wall CAIMAN's seeds 3-4 (paper-transfer's
+    residual sources) once each."""
     runs = expand(catalog, "paper-fig4")
-    assert len(runs) == 54
-    assert len({r.hash for r in runs}) == 54
+    assert len(runs) == 56
+    assert len({r.hash for r in runs}) == 56
+    five = sorted(r.seed for r in runs if (r.task.name, r.variant) == ("single_wall", "caiman"))
+    assert five == [0, 1, 2, 3, 4]
     iterations = {r.task.name: r.train.iterations for r in runs}
     assert iterations == {"single_object": 1500, "single_wall": 1500, "multi_wall": 2000}
     assert {r.train.eval_interval for r in runs} == {100} and {r.train.eval_episodes for r in runs} == {800}
@@ -100,7 +104,7 @@ def test_paper_fig4_expands_to_54_distinct_runs(catalog: Catalog) -> None:
 def test_other_experiments_expand(catalog: Catalog) -> None:
     assert len(expand(catalog, "paper-cart")) == 18
     transfer = expand(catalog, "paper-transfer")
-    assert len(transfer) == 6
+    assert len(transfer) == 10
     assert sorted({(r.variant, r.residual_from) for r in transfer}) == [
         ("caiman-pretrained", "single_wall"),
         ("caiman-scratch", None),
@@ -141,6 +145,32 @@ def test_a_diagnosis_rung_keeps_its_runs_when_the_paper_budget_changes(
     other["set"]["train.num_envs"] = 7
     mine = _write_catalog(tmp_path, {"paper": yaml.safe_dump(other)})
     assert [r.hash for r in expand(mine, str(rung))] == [r.hash for r in expand(catalog, str(rung))]
+
+
+def test_a_groups_seeds_replace_the_experiments_and_a_profiles_replace_both(tmp_path: Path) -> None:
+    """A group that adds seeds to another group's task x method lists the shared runs once, keeps
+    their hashes (and so the other group's exports), and a profile's seeds replace the group's too."""
+    catalog = _write_catalog(
+        tmp_path,
+        {"one": "extends: paper\nseeds: [0]\n"},
+        {
+            "more": "seeds: [0, 1]\n"
+            "groups:\n"
+            "  - {tasks: [single_object, single_wall], methods: [heuristics, caiman]}\n"
+            "  - {tasks: [single_wall], methods: [caiman], seeds: [0, 1, 2, 3]}\n",
+            "less": "seeds: [0, 1]\n"
+            "groups:\n"
+            "  - {tasks: [single_object, single_wall], methods: [heuristics, caiman]}\n",
+            "twice": "seeds: [0]\ngroups:\n  - {tasks: [single_wall], methods: [caiman], seeds: [2, 2]}\n",
+        },
+    )
+    more, less = expand(catalog, "more"), expand(catalog, "less")
+    assert [r.hash for r in more[: len(less)]] == [r.hash for r in less] and len(more) == len(less) + 2
+    assert [r.run_name for r in more[len(less) :]] == ["single_wall/caiman/s2", "single_wall/caiman/s3"]
+    assert {r.seed for r in expand(catalog, "more", "one")} == {0}
+    assert len(expand(catalog, "more", "one")) == 4
+    with pytest.raises(SpecError, match=r"seeds must be distinct"):
+        expand(catalog, "twice")
 
 
 def test_profiles_change_budgets_not_identity(catalog: Catalog) -> None:

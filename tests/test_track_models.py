@@ -41,7 +41,8 @@ def test_paper_transfer_pins_each_seed_to_its_fig4_residual(catalog: Catalog) ->
     for spec in expand(catalog, PAPER_EXPERIMENT, "paper"):
         expected = f"run:{_fig4_source('paper', spec.seed)}" if spec.residual_from else "latest"
         assert spec.residual_alias == expected, spec.run_name
-    assert len({s.residual_alias for s in expand(catalog, PAPER_EXPERIMENT, "paper")}) == 4
+    runs = expand(catalog, PAPER_EXPERIMENT, "paper")
+    assert len({s.residual_alias for s in runs}) == 1 + len({s.seed for s in runs}) == 6  # scratch's latest
 
 
 def test_transfer_without_a_registered_residual_exits_2(store) -> None:

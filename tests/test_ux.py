@@ -34,8 +34,8 @@ LEGACY = {
 
 def fresh_clone(folder: Path, monkeypatch) -> Path:
     """`folder` holding the archived first reproduction's exports (histories.csv, export.json, the CAI
-    trace) in reports/<name> as a fresh clone holds its exports, with no MLflow store: the default sqlite
-    file mlflow.db in the working folder."""
+    trace) in reports/<name> as a fresh clone of their time holds its exports (the archive's experiments
+    on the catalog path), with no MLflow store: the default sqlite file mlflow.db in the working folder."""
     for name in COMMITTED:
         src, dst = ARCHIVE / name, folder / "reports" / name
         dst.mkdir(parents=True)
@@ -43,8 +43,10 @@ def fresh_clone(folder: Path, monkeypatch) -> Path:
             if (src / item).is_file():
                 shutil.copyfile(src / item, dst / item)
     monkeypatch.chdir(folder)
-    for var in ("MLFLOW_TRACKING_URI", "CAIMAN_CATALOG", "CAIMAN_WORKDIR"):
+    for var in ("MLFLOW_TRACKING_URI", "CAIMAN_WORKDIR"):
         monkeypatch.delenv(var, raising=False)
+    # the experiments as those runs were made (3 seeds each: today's paper-fig4 and paper-transfer add seeds)
+    monkeypatch.setenv("CAIMAN_CATALOG", str(ARCHIVE))
     return folder
 
 

@@ -183,11 +183,11 @@ def expand(
     check_names(catalog, exp, source)
     resolved = resolve_profile(catalog, exp, profile, source)
     prof = resolved.spec
-    seeds = prof.seeds if prof.seeds is not None else exp.seeds
     runs: list[RunSpec] = []
     for gi, group in enumerate(exp.groups):
         inner = (Layer(source, exp.set), Layer(f"{source}: groups[{gi}]", group.set))
         pin = _group_pin(catalog, group, profile, source, gi, cli_sets)
+        seeds = prof.seeds if prof.seeds is not None else (group.seeds or exp.seeds)
         for task in group.tasks:
             layers = resolved.around(*inner, task=task)
             if cli_sets:
@@ -212,12 +212,11 @@ def expand(
                     )
     seen: dict[str, RunSpec] = {}
     for run in runs:
-        if run.hash in seen:
-            raise SpecError(
-                source, f"runs {seen[run.hash].run_name} and {run.run_name} resolve to the same spec"
-            )
-        seen[run.hash] = run
-    return runs
+        other = seen.setdefault(run.hash, run)
+        if other.run_name != run.run_name:
+            raise SpecError(source, f"runs {other.run_name} and {run.run_name} resolve to the same spec")
+    # a run two groups hold (a group adding seeds to another's task x method) is listed once
+    return list(seen.values())
 
 
 def _group_pin(

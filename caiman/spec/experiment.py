@@ -21,7 +21,9 @@ class ProfileSpec(Strict):
         description="a registry profile this one starts from: its seeds, iterations, defaults, "
         "task_defaults and set apply first, this profile's own entries over them",
     )
-    seeds: list[int] | None = Field(default=None, description="replaces the experiment's seeds")
+    seeds: list[int] | None = Field(
+        default=None, description="replaces the experiment's seeds and its groups' own"
+    )
     iterations: int | dict[str, PositiveInt] | None = Field(
         default=None, description="iterations for every task, or per task name (-)"
     )
@@ -49,11 +51,23 @@ class ProfileSpec(Strict):
         return value
 
 
+def _distinct_seeds(seeds: list[int] | None) -> list[int] | None:
+    if seeds is not None and len(set(seeds)) != len(seeds):
+        raise ValueError("seeds must be distinct")
+    return seeds
+
+
 class GroupSpec(Strict):
-    """Tasks x methods run with the experiment's seeds."""
+    """Tasks x methods run with the experiment's seeds (or the group's own)."""
 
     tasks: list[str] = Field(min_length=1, description="task names of the catalog")
     methods: list[str] = Field(min_length=1, description="method names of the catalog")
+    seeds: list[int] | None = Field(
+        default=None,
+        min_length=1,
+        description="the seeds this group runs instead of the experiment's, distinct (a profile's "
+        "seeds replace both); a run another group already holds is listed once",
+    )
     variant: str | None = Field(default=None, description="label of the runs (default: the method name)")
     residual_from: str | None = Field(
         default=None, description="initialise the residual from the registered model of this task"
@@ -64,6 +78,11 @@ class GroupSpec(Strict):
         "residual_from with the same method, seed and profile (default: the newest version)",
     )
     set: dict[str, Any] = Field(default_factory=dict, description="dotted overrides for this group")
+
+    @field_validator("seeds")
+    @classmethod
+    def _distinct(cls, seeds: list[int] | None) -> list[int] | None:
+        return _distinct_seeds(seeds)
 
     @model_validator(mode="after")
     def _pin_needs_source(self) -> GroupSpec:
@@ -77,7 +96,9 @@ class ExperimentSpec(Strict):
 
     name: str = Field(description="experiment name (the YAML file's stem)")
     description: str = Field(default="", description="one line for listings and the MLflow experiment")
-    seeds: list[int] = Field(min_length=1, description="the seeds every group runs, distinct")
+    seeds: list[int] = Field(
+        min_length=1, description="the seeds every group runs unless it names its own, distinct"
+    )
     groups: list[GroupSpec] = Field(min_length=1, description="tasks x methods, with their overrides")
     iterations: dict[str, PositiveInt] = Field(
         default_factory=dict, description="PPO iterations per task (-)"
@@ -90,7 +111,5 @@ class ExperimentSpec(Strict):
 
     @field_validator("seeds")
     @classmethod
-    def _distinct(cls, seeds: list[int]) -> list[int]:
-        if len(set(seeds)) != len(seeds):
-            raise ValueError("seeds must be distinct")
-        return seeds
+    def _distinct(cls, seeds: list[int] | None) -> list[int] | None:
+        return _distinct_seeds(seeds)
