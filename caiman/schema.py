@@ -132,6 +132,11 @@ def rows(model: type[BaseModel], prefix: str = "") -> list[FieldDoc]:
         path = f"{prefix}{name}"
         t, _ = _strip(info.annotation)
         nested = [m for m in _members(t) if _is_model(m)]
+        items = get_args(t)[0] if get_origin(t) is list and get_args(t) else None
+        if _is_model(items):  # a list of models (an experiment's groups): its items' fields as `groups[].x`
+            nested, path_items = [items], f"{path}[]."
+        else:
+            path_items = f"{path}."
         desc = (info.description or "").replace("\n", " ")
         if not desc and len(nested) == 1:
             desc = _doc_line(nested[0])
@@ -143,7 +148,7 @@ def rows(model: type[BaseModel], prefix: str = "") -> list[FieldDoc]:
                 out.append(FieldDoc(f"{path}[kind={label}]", sub.__name__, "", "", _doc_line(sub)))
                 out += rows(sub, f"{path}[kind={label}].")
             else:
-                out += rows(sub, f"{path}.")
+                out += rows(sub, path_items)
     return out
 
 

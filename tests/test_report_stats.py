@@ -137,3 +137,26 @@ def test_mean_curves_and_final_scores() -> None:
     assert curves["std"].tolist() == [0.0, 0.125, 0.25]  # ddof = 0
     assert curves["n"].tolist() == [2, 2, 2]
     assert stats.final_scores(frame)["success"].tolist() == [1.0, 0.5]
+
+
+def test_seeds_one_cell_adds_count_in_its_task_row_only() -> None:
+    """Two tasks x two methods on seeds 0-1, and method `a` on task `x` also on seeds 2-3 (a group's own
+    seeds): x/a's row uses all four, the aggregate over tasks only the shared seeds 0-1, so `a` weighs
+    both tasks alike (pooled over all its runs its IQM would be 0.75, not 0.5)."""
+    cells = [("x", "a", s) for s in range(4)] + [("y", "a", 0), ("y", "a", 1)]
+    cells += [(t, "b", s) for t in ("x", "y") for s in (0, 1)]
+    expected = pd.DataFrame(cells, columns=["task", "variant", "seed"]).assign(label=lambda f: f["variant"])
+    success = {
+        ("x", "a"): [1.0, 1.0, 1.0, 1.0],
+        ("y", "a"): [0.0, 0.0],
+        ("x", "b"): [0.5] * 2,
+        ("y", "b"): [0.5] * 2,
+    }
+    finished = expected.assign(iteration=10, success=[success[(t, v)][s] for t, v, s in cells])
+    assert stats.shared_seeds(expected) == [0, 1]
+    summary, aggregate = stats.summarise(expected, finished, reference="a", reps=200)
+    row = summary.set_index(["task", "variant"]).loc[("x", "a")]
+    assert (row.seeds, row.seeds_expected, row.final_mean) == (4, 4, 1.0)
+    agg = aggregate.set_index("variant")
+    assert agg.loc["a", "seeds"] == 4 and agg.loc["a", "iqm"] == 0.5
+    assert agg.loc["b", "seeds"] == 4 and agg.loc["b", "poi"] == 0.5  # P(a > b): 1 on x, 0 on y

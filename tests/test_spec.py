@@ -14,7 +14,7 @@ import yaml
 
 from caiman.catalog import KINDS, Catalog
 from caiman.errors import SpecError
-from caiman.orchestrate.expand import expand
+from caiman.orchestrate.expand import expand, select
 from caiman.overrides import parse_set_args
 from caiman.spec import MethodSpec, RunSpec, TaskSpec
 
@@ -162,6 +162,10 @@ def test_a_groups_seeds_replace_the_experiments_and_a_profiles_replace_both(tmp_
             "groups:\n"
             "  - {tasks: [single_object, single_wall], methods: [heuristics, caiman]}\n",
             "twice": "seeds: [0]\ngroups:\n  - {tasks: [single_wall], methods: [caiman], seeds: [2, 2]}\n",
+            "clash": "seeds: [0]\n"
+            "groups:\n"
+            "  - {tasks: [single_wall], methods: [caiman]}\n"
+            "  - {tasks: [single_wall], methods: [caiman], seeds: [0, 1], set: {method.w1: 3.0}}\n",
         },
     )
     more, less = expand(catalog, "more"), expand(catalog, "less")
@@ -171,6 +175,13 @@ def test_a_groups_seeds_replace_the_experiments_and_a_profiles_replace_both(tmp_
     assert len(expand(catalog, "more", "one")) == 4
     with pytest.raises(SpecError, match=r"seeds must be distinct"):
         expand(catalog, "twice")
+    # one name for two specs would mix them in every table
+    with pytest.raises(SpecError, match=r"groups\[0\] and groups\[1\] both hold single_wall/caiman/s0"):
+        expand(catalog, "clash")
+    # a task x method x seed selection that each exist but not together is an error, not an empty sweep
+    assert [r.run_name for r in select(more, methods=["caiman"], seeds=[3])] == ["single_wall/caiman/s3"]
+    with pytest.raises(SpecError, match=r"--seed: no run .* single_object/heuristics: 0, 1; single_wall"):
+        select(more, methods=["heuristics"], seeds=[3])
 
 
 def test_profiles_change_budgets_not_identity(catalog: Catalog) -> None:

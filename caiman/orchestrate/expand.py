@@ -183,7 +183,7 @@ def expand(
     check_names(catalog, exp, source)
     resolved = resolve_profile(catalog, exp, profile, source)
     prof = resolved.spec
-    runs: list[RunSpec] = []
+    runs: list[tuple[RunSpec, int]] = []
     for gi, group in enumerate(exp.groups):
         inner = (Layer(source, exp.set), Layer(f"{source}: groups[{gi}]", group.set))
         pin = _group_pin(catalog, group, profile, source, gi, cli_sets)
@@ -196,27 +196,35 @@ def expand(
             for method in group.methods:
                 for seed in seeds:
                     runs.append(
-                        resolve_run(
-                            catalog,
-                            experiment=exp.name,
-                            profile=profile,
-                            task=task,
-                            method=method,
-                            seed=seed,
-                            layers=layers,
-                            iterations=iterations,
-                            variant=group.variant,
-                            residual_from=group.residual_from,
-                            residual_alias=pin(method, seed),
+                        (
+                            resolve_run(
+                                catalog,
+                                experiment=exp.name,
+                                profile=profile,
+                                task=task,
+                                method=method,
+                                seed=seed,
+                                layers=layers,
+                                iterations=iterations,
+                                variant=group.variant,
+                                residual_from=group.residual_from,
+                                residual_alias=pin(method, seed),
+                            ),
+                            gi,
                         )
                     )
-    seen: dict[str, RunSpec] = {}
-    for run in runs:
-        other = seen.setdefault(run.hash, run)
-        if other.run_name != run.run_name:
-            raise SpecError(source, f"runs {other.run_name} and {run.run_name} resolve to the same spec")
-    # a run two groups hold (a group adding seeds to another's task x method) is listed once
-    return list(seen.values())
+    # a run two groups hold (a group adding seeds to another's task x method) is listed once; one name
+    # for two specs (groups that differ in `set` but not in variant) would mix them in every table
+    seen: dict[str, tuple[RunSpec, int]] = {}
+    for run, gi in runs:
+        other, ogi = seen.setdefault(run.run_name, (run, gi))
+        if other.hash != run.hash:
+            raise SpecError(
+                source,
+                f"groups[{ogi}] and groups[{gi}] both hold {run.run_name} with different specs "
+                f"({other.hash}, {run.hash}); give one a variant",
+            )
+    return [run for run, _ in seen.values()]
 
 
 def _group_pin(
@@ -388,10 +396,22 @@ def select(
                 f"{', '.join(map(str, unknown))} not in experiment {runs[0].experiment!r}; "
                 f"it has: {', '.join(map(str, have))}",
             )
-    return [
+    chosen = [
         r
         for r in runs
         if (not tasks or r.task.name in tasks)
         and (not methods or r.variant in methods)
         and (seeds is None or not seeds or r.seed in seeds)
     ]
+    if not chosen:  # each exists, but not together (a group's own seeds)
+        cells: dict[str, list[int]] = {}
+        for r in runs:
+            if (not tasks or r.task.name in tasks) and (not methods or r.variant in methods):
+                cells.setdefault(f"{r.task.name}/{r.variant}", []).append(r.seed)
+        have = "; ".join(f"{cell}: {', '.join(map(str, s))}" for cell, s in cells.items())
+        raise SpecError(
+            "--seed" if cells else "--method",
+            f"no run of experiment {runs[0].experiment!r} matches the selection; "
+            + (f"its seeds: {have}" if cells else "no such task x method"),
+        )
+    return chosen

@@ -54,11 +54,11 @@ def transfer_specs(
     resolved = resolve_profile(catalog, paper, profile, paper_source)
     prof = resolved.spec
     layers = [*resolved.around(task=target), *([Layer("--set", cli_sets)] if cli_sets else [])]
-    seeds = seeds if seeds is not None else (prof.seeds if prof.seeds is not None else paper.seeds)
     iterations = task_iterations(prof, target, paper.iterations)
-    gi, pin = next(
-        ((i, g.residual_run_in) for i, g in enumerate(paper.groups) if g.variant == PRETRAINED), (0, None)
-    )
+    gi, group = next(((i, g) for i, g in enumerate(paper.groups) if g.variant == PRETRAINED), (0, None))
+    pin = group.residual_run_in if group else None
+    if seeds is None:  # the pretrained group's, as `caiman sweep paper-transfer` expands them
+        seeds = prof.seeds if prof.seeds is not None else ((group and group.seeds) or paper.seeds)
     pinnable = None
     if alias is None and exp_name == PAPER_EXPERIMENT and pin:
         pinnable = pinnable_runs(

@@ -189,6 +189,12 @@ AGGREGATE_COLUMNS = [
 ]
 
 
+def shared_seeds(expected: pd.DataFrame) -> list[int]:
+    """The seeds every task x variant of the expected runs holds, sorted."""
+    per_cell = expected.groupby(["task", "variant"], sort=False)["seed"].agg(frozenset)
+    return sorted(frozenset.intersection(*per_cell)) if len(per_cell) else []
+
+
 def summarise(
     expected: pd.DataFrame,
     finished: pd.DataFrame,
@@ -208,10 +214,17 @@ def summarise(
         key: grp["success"].to_numpy(dtype=float)
         for key, grp in finals.groupby(["task", "variant"], sort=False)
     }
+    # over tasks, only the seeds every task x variant is expected to run, so that a group's added seeds
+    # (paper-fig4's single_wall CAIMAN 3-4) do not weigh one task more for one method
+    common = shared_seeds(expected)
+    pooled = {
+        key: grp["success"].to_numpy(dtype=float)
+        for key, grp in finals[finals["seed"].isin(common)].groupby(["task", "variant"], sort=False)
+    }
     empty = np.zeros(0)
 
-    def cell_scores(task: str, variant: str) -> np.ndarray:
-        return scores.get((task, variant), empty)
+    def cell_scores(task: str, variant: str, over_tasks: bool = False) -> np.ndarray:
+        return (pooled if over_tasks else scores).get((task, variant), empty)
 
     rows = []
     for cell in cells.itertuples(index=False):
@@ -258,11 +271,11 @@ def summarise(
 
     agg_rows = []
     for cell in cells.drop_duplicates("variant").itertuples(index=False):
-        per_task = [cell_scores(t, cell.variant) for t in tasks]
+        per_task = [cell_scores(t, cell.variant, over_tasks=True) for t in tasks]
         q = iqm_interval(per_task, f"iqm/all/{cell.variant}", reps, seed)
         p = NAN_INTERVAL
         if reference is not None and cell.variant != reference:
-            ref = [cell_scores(t, reference) for t in tasks]
+            ref = [cell_scores(t, reference, over_tasks=True) for t in tasks]
             p = poi_interval(ref, per_task, f"poi/all/{reference}/{cell.variant}", reps, seed)
         agg_rows.append(
             {

@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from caiman.report.data import FINISHED, Collected
-from caiman.report.stats import BOOTSTRAP_REPS, BOOTSTRAP_SEED, CONFIDENCE
+from caiman.report.stats import BOOTSTRAP_REPS, BOOTSTRAP_SEED, CONFIDENCE, shared_seeds
 from caiman.report.style import task_title
 
 DECIMALS = 4
@@ -138,7 +138,7 @@ def summary_markdown(
             for r in grp.itertuples(index=False)
         ]
         lines += ["", f"### {task_title(task)} (`{task}`)", "", *_md_table(head, rows)]
-    lines += ["", "## Over all tasks", ""]
+    lines += ["", "## Over all tasks", "", *_added_seeds_note(collected.expected)]
     rows = [
         [
             r.label,
@@ -170,6 +170,24 @@ def summary_markdown(
     if notes:
         lines += ["", "## Notes", "", *[f"- {n}" for n in notes]]
     return "\n".join(lines) + "\n"
+
+
+def _added_seeds_note(expected: pd.DataFrame) -> list[str]:
+    """A line (and a blank) naming the seeds some task x method adds beyond those every one runs, which
+    count in their task's row only; nothing when every cell runs the same seeds."""
+    shared = set(shared_seeds(expected))
+    added = [
+        f"{task_title(task)} / {grp['label'].iloc[0]}: {', '.join(map(str, extra))}"
+        for (task, _), grp in expected.groupby(["task", "variant"], sort=False)
+        if (extra := sorted(set(grp["seed"]) - shared))
+    ]
+    if not added:
+        return []
+    return [
+        f"Over the seeds every task and method runs ({', '.join(map(str, sorted(shared)))}); the seeds "
+        f"some add count in their task's row only: {'; '.join(added)}.",
+        "",
+    ]
 
 
 def readme_markdown(

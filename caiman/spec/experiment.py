@@ -66,7 +66,8 @@ class GroupSpec(Strict):
         default=None,
         min_length=1,
         description="the seeds this group runs instead of the experiment's, distinct (a profile's "
-        "seeds replace both); a run another group already holds is listed once",
+        "seeds replace both); a run another group already holds is listed once, two specs under one "
+        "run name (task, variant, seed) are an error",
     )
     variant: str | None = Field(default=None, description="label of the runs (default: the method name)")
     residual_from: str | None = Field(
