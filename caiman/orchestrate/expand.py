@@ -183,48 +183,47 @@ def expand(
     check_names(catalog, exp, source)
     resolved = resolve_profile(catalog, exp, profile, source)
     prof = resolved.spec
-    runs: list[tuple[RunSpec, int]] = []
+    # by run name: a run two groups hold (a group adding seeds to another's task x method) is listed
+    # once; one name for two specs (groups that differ in `set` but not in variant) is an error
+    runs: dict[str, tuple[RunSpec, int]] = {}
     for gi, group in enumerate(exp.groups):
         inner = (Layer(source, exp.set), Layer(f"{source}: groups[{gi}]", group.set))
         pin = _group_pin(catalog, group, profile, source, gi, cli_sets)
-        seeds = prof.seeds if prof.seeds is not None else (group.seeds or exp.seeds)
         for task in group.tasks:
             layers = resolved.around(*inner, task=task)
             if cli_sets:
                 layers.append(Layer("--set", cli_sets))
             iterations = task_iterations(prof, task, exp.iterations)
             for method in group.methods:
-                for seed in seeds:
-                    runs.append(
-                        (
-                            resolve_run(
-                                catalog,
-                                experiment=exp.name,
-                                profile=profile,
-                                task=task,
-                                method=method,
-                                seed=seed,
-                                layers=layers,
-                                iterations=iterations,
-                                variant=group.variant,
-                                residual_from=group.residual_from,
-                                residual_alias=pin(method, seed),
-                            ),
-                            gi,
-                        )
+                for seed in group_seeds(prof, exp, group):
+                    run = resolve_run(
+                        catalog,
+                        experiment=exp.name,
+                        profile=profile,
+                        task=task,
+                        method=method,
+                        seed=seed,
+                        layers=layers,
+                        iterations=iterations,
+                        variant=group.variant,
+                        residual_from=group.residual_from,
+                        residual_alias=pin(method, seed),
                     )
-    # a run two groups hold (a group adding seeds to another's task x method) is listed once; one name
-    # for two specs (groups that differ in `set` but not in variant) would mix them in every table
-    seen: dict[str, tuple[RunSpec, int]] = {}
-    for run, gi in runs:
-        other, ogi = seen.setdefault(run.run_name, (run, gi))
-        if other.hash != run.hash:
-            raise SpecError(
-                source,
-                f"groups[{ogi}] and groups[{gi}] both hold {run.run_name} with different specs "
-                f"({other.hash}, {run.hash}); give one a variant",
-            )
-    return [run for run, _ in seen.values()]
+                    other, ogi = runs.setdefault(run.run_name, (run, gi))
+                    if other.hash != run.hash:
+                        raise SpecError(
+                            source,
+                            f"groups[{ogi}] and groups[{gi}] both hold {run.run_name} with different "
+                            f"specs ({other.hash}, {run.hash}); give one a variant",
+                        )
+    return [run for run, _ in runs.values()]
+
+
+def group_seeds(prof: ProfileSpec, exp: ExperimentSpec, group: GroupSpec | None) -> list[int]:
+    """The seeds a group runs: the profile's, else the group's own, else the experiment's."""
+    if prof.seeds is not None:
+        return prof.seeds
+    return (group.seeds if group is not None else None) or exp.seeds
 
 
 def _group_pin(
@@ -396,22 +395,16 @@ def select(
                 f"{', '.join(map(str, unknown))} not in experiment {runs[0].experiment!r}; "
                 f"it has: {', '.join(map(str, have))}",
             )
-    chosen = [
-        r
-        for r in runs
-        if (not tasks or r.task.name in tasks)
-        and (not methods or r.variant in methods)
-        and (seeds is None or not seeds or r.seed in seeds)
-    ]
+    cells = [r for r in runs if (not tasks or r.task.name in tasks) and (not methods or r.variant in methods)]
+    chosen = [r for r in cells if not seeds or r.seed in seeds]
     if not chosen:  # each exists, but not together (a group's own seeds)
-        cells: dict[str, list[int]] = {}
-        for r in runs:
-            if (not tasks or r.task.name in tasks) and (not methods or r.variant in methods):
-                cells.setdefault(f"{r.task.name}/{r.variant}", []).append(r.seed)
-        have = "; ".join(f"{cell}: {', '.join(map(str, s))}" for cell, s in cells.items())
+        by_cell: dict[str, list[int]] = {}
+        for r in cells:
+            by_cell.setdefault(f"{r.task.name}/{r.variant}", []).append(r.seed)
+        have = "; ".join(f"{cell}: {', '.join(map(str, s))}" for cell, s in by_cell.items())
         raise SpecError(
-            "--seed" if cells else "--method",
+            "--seed" if by_cell else "--method",
             f"no run of experiment {runs[0].experiment!r} matches the selection; "
-            + (f"its seeds: {have}" if cells else "no such task x method"),
+            + (f"its seeds: {have}" if by_cell else "no such task x method"),
         )
     return chosen

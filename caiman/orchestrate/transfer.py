@@ -14,6 +14,7 @@ from caiman.errors import SpecError
 from caiman.orchestrate.expand import (
     Layer,
     check_names,
+    group_seeds,
     pinnable_runs,
     pinned_alias,
     resolve_profile,
@@ -58,7 +59,7 @@ def transfer_specs(
     gi, group = next(((i, g) for i, g in enumerate(paper.groups) if g.variant == PRETRAINED), (0, None))
     pin = group.residual_run_in if group else None
     if seeds is None:  # the pretrained group's, as `caiman sweep paper-transfer` expands them
-        seeds = prof.seeds if prof.seeds is not None else ((group and group.seeds) or paper.seeds)
+        seeds = group_seeds(prof, paper, group)
     pinnable = None
     if alias is None and exp_name == PAPER_EXPERIMENT and pin:
         pinnable = pinnable_runs(

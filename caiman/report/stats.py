@@ -195,6 +195,14 @@ def shared_seeds(expected: pd.DataFrame) -> list[int]:
     return sorted(frozenset.intersection(*per_cell)) if len(per_cell) else []
 
 
+def _by_cell(finals: pd.DataFrame) -> dict[tuple[str, str], np.ndarray]:
+    """(task, variant) -> its runs' final success."""
+    return {
+        key: grp["success"].to_numpy(dtype=float)
+        for key, grp in finals.groupby(["task", "variant"], sort=False)
+    }
+
+
 def summarise(
     expected: pd.DataFrame,
     finished: pd.DataFrame,
@@ -210,17 +218,10 @@ def summarise(
     tasks = list(dict.fromkeys(expected["task"]))
     curves = mean_curves(finished)
     finals = final_scores(finished)
-    scores = {
-        key: grp["success"].to_numpy(dtype=float)
-        for key, grp in finals.groupby(["task", "variant"], sort=False)
-    }
+    scores = _by_cell(finals)
     # over tasks, only the seeds every task x variant is expected to run, so that a group's added seeds
     # (paper-fig4's single_wall CAIMAN 3-4) do not weigh one task more for one method
-    common = shared_seeds(expected)
-    pooled = {
-        key: grp["success"].to_numpy(dtype=float)
-        for key, grp in finals[finals["seed"].isin(common)].groupby(["task", "variant"], sort=False)
-    }
+    pooled = _by_cell(finals[finals["seed"].isin(shared_seeds(expected))])
     empty = np.zeros(0)
 
     def cell_scores(task: str, variant: str, over_tasks: bool = False) -> np.ndarray:
