@@ -139,7 +139,7 @@ def test_experiments_get_their_yaml_description(tmp_path, monkeypatch) -> None:
     assert mine.tags[NOTE_TAG] == "my own words"
 
 
-def test_skipped_runs_show_their_stored_success(tmp_path, monkeypatch) -> None:
+def test_stored_runs_show_their_stored_success_and_iteration(tmp_path, monkeypatch) -> None:
     from caiman.orchestrate.sweep import initial_states
 
     from .test_report_helpers import eval_steps, specs, use_store, write_run
@@ -149,11 +149,31 @@ def test_skipped_runs_show_their_stored_success(tmp_path, monkeypatch) -> None:
     write_run(client, done, [0.25 * i for i in range(len(eval_steps(done)))])
     write_run(client, unfinished, [0.0, 0.5], status="FAILED")
     states = initial_states([done, unfinished, fresh])
-    assert [(s.status, s.last_success) for s in states] == [
-        ("SKIPPED", 0.25 * (len(eval_steps(done)) - 1)),
-        ("PENDING", 0.5),
-        ("PENDING", None),
+    assert [(s.status, s.iteration, s.last_success) for s in states] == [
+        ("SKIPPED", done.train.iterations, 0.25 * (len(eval_steps(done)) - 1)),
+        ("PENDING", eval_steps(unfinished)[1], 0.5),  # a resume starts near here, not at 0
+        ("PENDING", 0, None),
     ]
+
+
+def test_a_resumed_runs_eta_counts_only_this_attempts_pace() -> None:
+    import time
+
+    from caiman.orchestrate.sweep import RunState, _apply
+
+    from .test_report_helpers import specs
+
+    smoke = specs("smoke")[0]
+    spec = smoke.model_copy(update={"train": smoke.train.model_copy(update={"iterations": 1500})})
+    st = RunState(spec, status="RUNNING", started=time.time())
+    by_hash = {spec.hash: st}
+    _apply(("progress", spec.hash, 600, None), by_hash)  # resumed from a checkpoint at 600
+    assert st.eta_s is None  # no pace yet
+    time.sleep(0.2)
+    _apply(("progress", spec.hash, 601, 0.5), by_hash)
+    # ~0.2 s per iteration: the 600 of an earlier attempt do not make it look 600x faster
+    assert st.eta_s is not None and 0.2 * 899 <= st.eta_s < 2 * 899
+    assert (st.iteration, st.last_success) == (601, 0.5)
 
 
 def test_transfer_compares_its_arms(tmp_path, monkeypatch, catalog) -> None:

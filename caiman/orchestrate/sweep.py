@@ -34,6 +34,7 @@ class RunState:
     started: float | None = None
     error: str | None = None
     eta_s: float | None = None
+    pace_from: tuple[float, int] | None = None  # (time, iteration) of this attempt's first progress
 
 
 @dataclass
@@ -65,7 +66,7 @@ def threads_per_worker(workers: int, threads: int | None = None) -> int:
 def initial_states(specs: list[RunSpec]) -> list[RunState]:
     """Create the experiments once (here, in the driver) and mark runs already FINISHED as skipped;
     a run already in the store shows its stored iteration and last eval success from the start."""
-    from caiman.track.run import find_run
+    from caiman.track.run import PROGRESS_KEY, find_run
     from caiman.track.store import ensure_experiment
 
     states = [RunState(s) for s in specs]
@@ -75,6 +76,7 @@ def initial_states(specs: list[RunSpec]) -> list[RunState]:
         if existing is None:
             continue
         st.last_success = existing.data.metrics.get("eval/success_rate")
+        st.iteration = int(existing.data.metrics.get(PROGRESS_KEY, 0))  # a resumed run: not "at 0"
         if existing.info.status == "FINISHED":
             st.status = "SKIPPED"
             st.iteration = st.spec.train.iterations
@@ -175,6 +177,7 @@ def run_local(
             while todo and len(procs) < workers:
                 st = todo.pop(0)
                 st.status, st.attempts, st.started, st.error = "RUNNING", st.attempts + 1, time.time(), None
+                st.pace_from = None
                 receive, send = ctx.Pipe(duplex=False)
                 p = ctx.Process(
                     target=_worker, args=(st.spec.model_dump_json(), nthread, send, gifs), daemon=False
@@ -259,9 +262,13 @@ def _apply(msg: tuple, by_hash: dict[str, RunState]) -> None:
         st.iteration = msg[2]
         if msg[3] is not None:
             st.last_success = msg[3]
-        elapsed = time.time() - (st.started or time.time())
-        done = max(1, st.iteration)
-        st.eta_s = elapsed / done * (st.spec.train.iterations - st.iteration)
+        now = time.time()
+        # the pace of this attempt only: a resumed run's earlier iterations took none of its time
+        if st.pace_from is None:
+            st.pace_from = (now, st.iteration)
+        t0, it0 = st.pace_from
+        done = st.iteration - it0
+        st.eta_s = None if done <= 0 else (now - t0) / done * (st.spec.train.iterations - st.iteration)
     elif kind == "done":
         st.status, st.error = msg[2], msg[4]
         if msg[3] is not None:
