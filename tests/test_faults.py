@@ -144,12 +144,12 @@ def test_driver_signal_stops_cleanly_and_a_rerun_completes(tmp_path: Path, monke
             driver.wait()
     assert driver.returncode == code, out + err
     assert f"interrupted by {sig.name}" in err and "Traceback" not in err
-    assert "2 failed" in out
+    assert "2 killed" in out and "failed" not in out  # stopped, not broken
     assert not any(Path(f"/proc/{w}").exists() for w in workers)  # no orphaned worker keeps training
     from caiman.track.query import experiment_runs
 
     stopped = list(experiment_runs("faults").itertuples())
-    assert {r.status for r in stopped} == {"FAILED"}
+    assert {r.status for r in stopped} == {"KILLED"}
     assert all(3 <= r.iteration < LONG for r in stopped)
 
     rerun = _sweep(cmd, "--retries", "0")
@@ -158,9 +158,38 @@ def test_driver_signal_stops_cleanly_and_a_rerun_completes(tmp_path: Path, monke
     assert {r.run_id for r in runs} == {r.run_id for r in stopped}
 
 
+def test_a_stop_signal_to_one_worker_marks_its_run_killed_not_failed(tmp_path: Path, monkeypatch) -> None:
+    """SIGTERM to a worker alone (not its driver): its run ends KILLED "interrupted", resumable, and is
+    not retried as a failure; the sweep finishes the other run and exits 1, naming the killed one."""
+    cmd, driver, workers = _driver_training_two_runs(tmp_path, monkeypatch)
+    try:
+        os.kill(workers[0], signal.SIGTERM)
+        out, err = driver.communicate(timeout=240)
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+            driver.wait()
+    assert driver.returncode == 1, out + err
+    assert "1 finished, 1 killed" in out and "Traceback" not in err, out + err
+    from caiman.track.query import experiment_runs
+
+    runs = list(experiment_runs("faults").itertuples())
+    assert sorted(r.status for r in runs) == ["FINISHED", "KILLED"]
+    killed = next(r for r in runs if r.status == "KILLED")
+    assert f"KILLED {killed.task}/{killed.method}/s{killed.seed} [{killed.hash}]: interrupted" in err
+    assert 3 <= killed.iteration < LONG
+    sets = cmd[cmd.index("--set") :]  # the same specs (hashes) as the sweep's
+    status = subprocess.run(
+        cmd[: cmd.index("sweep")] + ["status", "faults", *sets], capture_output=True, text=True, timeout=120
+    )
+    assert "1 finished, 1 killed" in status.stdout and "the same sweep resumes it" in status.stdout, (
+        status.stdout
+    )
+
+
 def test_workers_do_not_outlive_a_sigkilled_driver(tmp_path: Path, monkeypatch) -> None:
     """SIGKILL gives the driver no chance to stop its workers: each notices the driver is gone,
-    marks its run FAILED "interrupted" and exits, leaving a checkpoint to resume from."""
+    marks its run KILLED "interrupted" and exits, leaving a checkpoint to resume from."""
     cmd, driver, workers = _driver_training_two_runs(tmp_path, monkeypatch)
     try:
         driver.kill()
@@ -177,9 +206,9 @@ def test_workers_do_not_outlive_a_sigkilled_driver(tmp_path: Path, monkeypatch) 
     from caiman.track.query import experiment_runs
 
     stopped = list(experiment_runs("faults").itertuples())
-    assert {r.status for r in stopped} == {"FAILED"} and all(3 <= r.iteration < LONG for r in stopped)
+    assert {r.status for r in stopped} == {"KILLED"} and all(3 <= r.iteration < LONG for r in stopped)
     # each run left a loadable checkpoint at or past the iteration MLflow holds; that a rerun resumes
-    # FAILED "interrupted" runs into the same MLflow runs is the SIGTERM test's (one rerun is enough)
+    # KILLED "interrupted" runs into the same MLflow runs is the SIGTERM test's (one rerun is enough)
     for r in stopped:
         kept = load_checkpoint(run_checkpoint(tmp_path / ".caiman" / "runs", r.hash))
         assert r.iteration <= kept["iteration"] < LONG

@@ -60,7 +60,7 @@ def lowlevel_train(
             typer.echo(f"resuming from the checkpoint in {workdir}")
         result = train_lowlevel(spec, workdir, sink=sink, progress=progress, nthread=threads)
     except KeyboardInterrupt:
-        sink.fail("interrupted")
+        sink.interrupt()
         raise
     except Exception as exc:
         sink.fail(f"{type(exc).__name__}: {exc}")

@@ -174,13 +174,14 @@ def sweep(
         )
         raise typer.Exit(143 if got else 130)
     _echo_left(result)
-    if result.failed:
+    if result.failed or result.killed:
         raise typer.Exit(1)
 
 
 def _echo_left(result: SweepResult) -> None:
-    """One stderr line per run a sweep left unfinished: BUSY (another process trains it), FAILED."""
-    for st in result.busy + result.failed:
+    """One stderr line per run a sweep left unfinished: BUSY (another process trains it), FAILED,
+    KILLED (a stop signal reached its worker only)."""
+    for st in result.busy + result.failed + result.killed:
         typer.echo(f"  {st.status} {st.spec.run_name} [{st.spec.hash}]: {st.error}", err=True)
 
 
@@ -261,6 +262,8 @@ def status(
         )
         for line in short:
             typer.echo(line)
+    if counts.get("KILLED"):
+        typer.echo("KILLED: a stop signal ended the run (not a failure); the same sweep resumes it")
     if interrupted:
         typer.echo(
             "runs the store marks RUNNING whose training process on this machine is gone (killed with "

@@ -220,7 +220,7 @@ def train_lowlevel(
 
 class MlflowLowLevelSink(RunWriter):
     """One MLflow run per low-level spec hash: params, metrics (at checkpoints), checkpoints, the policy
-    (metric rows, checkpoints and the FAILED mark written by RunWriter, as for HL runs)."""
+    (metric rows, checkpoints and the FAILED or KILLED mark written by RunWriter, as for HL runs)."""
 
     def __init__(self, spec: LowLevelSpec, run_id: str):
         super().__init__(run_id)

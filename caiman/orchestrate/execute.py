@@ -199,7 +199,7 @@ def _train(
         result = trainer.train()
         finish_run(tracker, trainer)
     except KeyboardInterrupt:
-        tracker.fail("interrupted")
+        tracker.interrupt()
         raise
     except Exception as exc:
         tracker.fail("".join(traceback.format_exception(exc))[-4000:])

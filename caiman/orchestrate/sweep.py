@@ -21,13 +21,13 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 
 from caiman.spec import RunSpec
-from caiman.track.interrupts import held, interrupt
+from caiman.track.interrupts import INTERRUPTED, held, interrupt
 
 
 @dataclass
 class RunState:
     spec: RunSpec
-    status: str = "PENDING"  # PENDING | RUNNING | FINISHED | FAILED | SKIPPED | BUSY
+    status: str = "PENDING"  # PENDING | RUNNING | FINISHED | FAILED | KILLED | SKIPPED | BUSY
     iteration: int = 0
     last_success: float | None = None
     attempts: int = 0
@@ -45,6 +45,11 @@ class SweepResult:
     @property
     def failed(self) -> list[RunState]:
         return [s for s in self.states if s.status == "FAILED"]
+
+    @property
+    def killed(self) -> list[RunState]:
+        """Runs a stop signal ended: not failures, each resumes from its checkpoint at the next sweep."""
+        return [s for s in self.states if s.status == "KILLED"]
 
     @property
     def busy(self) -> list[RunState]:
@@ -105,7 +110,7 @@ def _worker(spec_json: str, nthread: int, conn: Connection, gifs: bool) -> None:
         outcome = execute(spec, nthread=nthread, progress=progress, gifs=gifs)
         message = ("done", spec.hash, outcome.status, outcome.final_success, outcome.error)
     except KeyboardInterrupt:
-        message = ("done", spec.hash, "FAILED", None, "interrupted")
+        message = ("done", spec.hash, "KILLED", None, INTERRUPTED)
     except Exception as exc:  # outside training (store, registry, bad input): report it, not an exit code
         traceback.print_exc()
         message = ("done", spec.hash, "FAILED", None, f"{type(exc).__name__}: {exc}")
@@ -115,7 +120,7 @@ def _worker(spec_json: str, nthread: int, conn: Connection, gifs: bool) -> None:
 
 def _exit_with_driver() -> None:
     """Stop this worker like a SIGTERM when its driver dies (even by SIGKILL): the run is marked
-    FAILED "interrupted" and resumes at the next sweep, instead of training on unseen as an orphan."""
+    KILLED "interrupted" and resumes at the next sweep, instead of training on unseen as an orphan."""
     parent = mp.parent_process()
     if parent is None:
         return
@@ -127,10 +132,10 @@ def _exit_with_driver() -> None:
     threading.Thread(target=watch, name="caiman-driver-watch", daemon=True).start()
 
 
-def mark_lost(spec: RunSpec, reason: str) -> str | None:
-    """A worker died without a word (SIGKILL, OOM, segfault): record its MLflow run FAILED, unless the
-    run got to FINISHED first or another process holds its lock (it took the run over: "RUNNING").
-    Returns the run's status in the store (None when it has no run)."""
+def mark_lost(spec: RunSpec, reason: str, status: str = "FAILED") -> str | None:
+    """A worker died without a word (SIGKILL, OOM, segfault): record its MLflow run FAILED (KILLED for
+    one the driver stopped), unless the run got to FINISHED first or another process holds its lock
+    (it took the run over: "RUNNING"). Returns the run's status in the store (None when it has no run)."""
     from caiman.orchestrate.execute import run_lock_path
     from caiman.orchestrate.runlock import RunBusyError, run_lock
     from caiman.track.run import find_run
@@ -146,8 +151,8 @@ def mark_lost(spec: RunSpec, reason: str) -> str | None:
                 c = client()
                 with held():
                     retry_locked(c.set_tag)(run.info.run_id, "caiman.error", reason[:5000])
-                    retry_locked(c.set_terminated)(run.info.run_id, "FAILED")
-                return "FAILED"
+                    retry_locked(c.set_terminated)(run.info.run_id, status)
+                return status
             return run.info.status
     except RunBusyError:
         return "RUNNING"
@@ -215,7 +220,7 @@ def _stop(
     by_hash: dict[str, RunState],
     grace_s: float = 30.0,
 ) -> None:
-    """SIGTERM every worker (each records its run FAILED "interrupted" and exits), SIGKILL stragglers."""
+    """SIGTERM every worker (each records its run KILLED "interrupted" and exits), SIGKILL stragglers."""
     for p in procs.values():
         p.terminate()
     deadline = time.time() + grace_s
@@ -230,9 +235,9 @@ def _stop(
     for h, p in procs.items():
         st = by_hash[h]
         if st.status == "RUNNING":  # stopped before it could report
-            st.status, st.error = "FAILED", "interrupted"
+            st.status, st.error = "KILLED", INTERRUPTED
             if p.exitcode is not None and p.exitcode < 0:
-                mark_lost(st.spec, "interrupted")
+                mark_lost(st.spec, INTERRUPTED, status="KILLED")
 
 
 def _drain(conns: dict[str, Connection], by_hash: dict[str, RunState], timeout: float) -> None:

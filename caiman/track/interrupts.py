@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterator
 from typing import TypeVar
 
 T = TypeVar("T")
+INTERRUPTED = "interrupted"  # the error tag of a run a stop signal ended (MLflow status KILLED)
 
 _depth = 0  # store calls in progress on the main thread (signal handlers run there)
 _pending = False  # a signal came during one

@@ -17,7 +17,7 @@ from typing import Any
 
 from caiman.spec import RunSpec
 from caiman.track import provenance
-from caiman.track.interrupts import held
+from caiman.track.interrupts import INTERRUPTED, held
 from caiman.track.store import client, ensure_experiment, retry_locked
 
 HASH_TAG = "caiman.hash"
@@ -76,7 +76,7 @@ def find_run(experiment_id: str, spec_hash: str, finished: bool = False):
 
 class RunWriter:
     """A MetricSink on one MLflow run (`run_id`): metric rows closed by progress markers, the latest
-    checkpoint under `checkpoints/`, and the FAILED mark. RunTracker (HL runs) and the low level's
+    checkpoint under `checkpoints/`, and the FAILED or KILLED mark. RunTracker (HL runs) and the low level's
     MlflowLowLevelSink both write through it."""
 
     def __init__(self, run_id: str):
@@ -112,10 +112,15 @@ class RunWriter:
         retry_locked(self.client.log_artifact)(self.run_id, str(path), "checkpoints")
         retry_locked(self.client.set_tag)(self.run_id, "caiman.checkpoint_iteration", str(iteration))
 
-    def fail(self, reason: str) -> None:
+    def fail(self, reason: str, status: str = "FAILED") -> None:
+        """End the run FAILED (it broke) or KILLED (it was stopped), `reason` in its error tag."""
         with held():  # a stop signal between the two would leave the run RUNNING with its error tag
             retry_locked(self.client.set_tag)(self.run_id, "caiman.error", reason[:5000])
-            retry_locked(self.client.set_terminated)(self.run_id, "FAILED")
+            retry_locked(self.client.set_terminated)(self.run_id, status)
+
+    def interrupt(self) -> None:
+        """A stop signal ended the run: KILLED, not FAILED; the next sweep resumes it from its checkpoint."""
+        self.fail(INTERRUPTED, status="KILLED")
 
 
 class RunTracker(RunWriter):
