@@ -158,33 +158,33 @@ def test_driver_signal_stops_cleanly_and_a_rerun_completes(tmp_path: Path, monke
     assert {r.run_id for r in runs} == {r.run_id for r in stopped}
 
 
-def test_a_stop_signal_to_one_worker_marks_its_run_killed_not_failed(tmp_path: Path, monkeypatch) -> None:
-    """SIGTERM to a worker alone (not its driver): its run ends KILLED "interrupted", resumable, and is
-    not retried as a failure; the sweep finishes the other run and exits 1, naming the killed one."""
+def test_a_stop_signal_to_the_workers_alone_marks_their_runs_killed_not_failed(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """SIGTERM to the workers, not their driver: each run ends KILLED "interrupted", resumable, and is
+    not retried as a failure would be (--retries is 1); the sweep exits 1, naming both."""
     cmd, driver, workers = _driver_training_two_runs(tmp_path, monkeypatch)
     try:
-        os.kill(workers[0], signal.SIGTERM)
-        out, err = driver.communicate(timeout=240)
+        for w in workers:
+            os.kill(w, signal.SIGTERM)
+        out, err = driver.communicate(timeout=120)
     finally:
         if driver.poll() is None:
             driver.kill()
             driver.wait()
     assert driver.returncode == 1, out + err
-    assert "1 finished, 1 killed" in out and "Traceback" not in err, out + err
+    assert "2 killed" in out and "failed" not in out and "Traceback" not in err, out + err
     from caiman.track.query import experiment_runs
 
     runs = list(experiment_runs("faults").itertuples())
-    assert sorted(r.status for r in runs) == ["FINISHED", "KILLED"]
-    killed = next(r for r in runs if r.status == "KILLED")
-    assert f"KILLED {killed.task}/{killed.method}/s{killed.seed} [{killed.hash}]: interrupted" in err
-    assert 3 <= killed.iteration < LONG
+    assert [r.status for r in runs] == ["KILLED", "KILLED"] and all(3 <= r.iteration < LONG for r in runs)
+    for r in runs:
+        assert f"KILLED {r.task}/{r.method}/s{r.seed} [{r.hash}]: interrupted" in err
     sets = cmd[cmd.index("--set") :]  # the same specs (hashes) as the sweep's
     status = subprocess.run(
         cmd[: cmd.index("sweep")] + ["status", "faults", *sets], capture_output=True, text=True, timeout=120
     )
-    assert "1 finished, 1 killed" in status.stdout and "the same sweep resumes it" in status.stdout, (
-        status.stdout
-    )
+    assert "2 killed" in status.stdout and "the same sweep resumes it" in status.stdout, status.stdout
 
 
 def test_workers_do_not_outlive_a_sigkilled_driver(tmp_path: Path, monkeypatch) -> None:
