@@ -1,5 +1,5 @@
 """A stop signal never lands inside a store call: an interrupted sqlite transaction can leave the
-database write-locked, so the interrupted run's own FAILED mark (and every other writer) waits out
+database write-locked, so the interrupted run's own KILLED mark (and every other writer) waits out
 sqlite's 20 s busy timeout again and again. Before caiman.track.interrupts, two writers SIGTERMed
 together hung in 10 of 12 trials."""
 
@@ -37,7 +37,7 @@ for stop in range(2):  # two stops per writer: one process start-up serves both
             time.sleep(0.005)  # a trainer writes once per iteration; a tight loop would starve the other writer
     except KeyboardInterrupt:
         retry_locked(c.set_tag)(run, "caiman.error", "interrupted")
-        retry_locked(c.set_terminated)(run, "FAILED")
+        retry_locked(c.set_terminated)(run, "KILLED")
         print("marked", flush=True)
 """
 

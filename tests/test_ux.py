@@ -308,3 +308,31 @@ def test_play_writes_a_gif_of_the_final_policy(tmp_path, monkeypatch, catalog) -
     bad = run_cli("plot", spec.hash, "--out", "x.png", "--metric", "no/such")
     assert bad.code == 2 and "no run has metric 'no/such'" in bad.err.splitlines()[-1]
     assert run_cli("plot", spec.hash, "--out", "x.svg").code == 2
+
+
+def test_sweep_and_transfer_exit_non_zero_for_killed_failed_or_interrupted_runs(capsys) -> None:
+    import typer
+
+    from caiman.cli.runs import _exit_for
+    from caiman.orchestrate.sweep import RunState, SweepResult
+
+    from .test_report_helpers import specs
+
+    a, b = specs("smoke")[:2]
+
+    def code(statuses: list[str], interrupted: bool = False, sigterm: bool = False) -> int:
+        states = [RunState(s, status=st, error="interrupted") for s, st in zip((a, b), statuses, strict=True)]
+        try:
+            _exit_for(SweepResult(states, interrupted=interrupted), "transfer", sigterm=sigterm)
+        except typer.Exit as stop:
+            return stop.exit_code
+        return 0
+
+    assert code(["FINISHED", "SKIPPED"]) == 0
+    assert code(["FINISHED", "BUSY"]) == 0  # another process trains it: not this command's failure
+    assert code(["FINISHED", "KILLED"]) == 1
+    assert f"KILLED {b.run_name} [{b.hash}]: interrupted" in capsys.readouterr().err
+    assert code(["FAILED", "FINISHED"]) == 1
+    assert code(["KILLED", "KILLED"], interrupted=True) == 130
+    assert "transfer interrupted by SIGINT" in capsys.readouterr().err
+    assert code(["KILLED", "KILLED"], interrupted=True, sigterm=True) == 143

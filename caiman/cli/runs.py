@@ -165,14 +165,20 @@ def sweep(
         signal.signal(signal.SIGTERM, previous)
     counts = ", ".join(f"{v} {k.lower()}" for k, v in sorted(result.counts().items()))
     typer.echo(f"sweep {specs[0].experiment} [{specs[0].profile}]: {len(specs)} runs: {counts}")
+    _exit_for(result, "sweep", sigterm=bool(got))
+
+
+def _exit_for(result: SweepResult, command: str, sigterm: bool = False) -> None:
+    """The exit of a command that ran `result`: 130/143 when it was interrupted (SIGINT/SIGTERM), 1
+    when a run FAILED or was KILLED, each unfinished run named on stderr; else it returns."""
     if result.interrupted:
-        name = "SIGTERM" if got else "SIGINT"
+        name = "SIGTERM" if sigterm else "SIGINT"
         typer.echo(
-            f"sweep interrupted by {name}: unfinished runs resume from their last checkpoint when the "
+            f"{command} interrupted by {name}: unfinished runs resume from their last checkpoint when the "
             "same command runs again",
             err=True,
         )
-        raise typer.Exit(143 if got else 130)
+        raise typer.Exit(143 if sigterm else 130)
     _echo_left(result)
     if result.failed or result.killed:
         raise typer.Exit(1)
@@ -338,9 +344,7 @@ def transfer(
     typer.echo(f"transfer {specs[0].experiment} [{specs[0].profile}]: {len(specs)} runs: {counts}")
     for line in format_arms(arms(specs)):  # the arms side by side, means over seeds
         typer.echo(f"  {line}")
-    _echo_left(result)
-    if result.failed:
-        raise typer.Exit(1)
+    _exit_for(result, "transfer")
 
 
 def restore_residuals(

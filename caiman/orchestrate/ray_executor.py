@@ -92,6 +92,9 @@ def run_ray(
                     st.iteration = st.spec.train.iterations
             except Exception as exc:
                 st.status, st.error = "FAILED", str(exc).strip().splitlines()[-1][:500]
-                if mark_lost(st.spec, st.error) == "FINISHED":  # a worker lost after finishing its run
+                lost = mark_lost(st.spec, st.error)
+                if lost == "FINISHED":  # a worker lost after finishing its run
                     st.status, st.error = "FINISHED", None
+                elif lost == "KILLED":  # a stop signal ended it: the run says so itself
+                    st.status = "KILLED"
     return SweepResult(states)

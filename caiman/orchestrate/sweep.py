@@ -23,6 +23,9 @@ from multiprocessing.connection import Connection, wait
 from caiman.spec import RunSpec
 from caiman.track.interrupts import INTERRUPTED, held, interrupt
 
+# a worker's exit code when SIGTERM or SIGINT ended it before its own handler was installed
+STOP_EXIT_CODES = (-signal.SIGTERM, -signal.SIGINT)
+
 
 @dataclass
 class RunState:
@@ -169,7 +172,7 @@ def run_local(
     threads: int | None = None,
 ) -> SweepResult:
     """Run `specs` in up to `workers` processes of `threads` threads each (default: the cores split
-    over them); a failed or killed run is retried up to `retries` times."""
+    over them); a FAILED run is retried up to `retries` times, a KILLED one (a stop signal) is not."""
     states = initial_states(specs)
     by_hash = {s.spec.hash: s for s in states}
     ctx = mp.get_context("spawn")
@@ -182,7 +185,7 @@ def run_local(
             while todo and len(procs) < workers:
                 st = todo.pop(0)
                 st.status, st.attempts, st.started, st.error = "RUNNING", st.attempts + 1, time.time(), None
-                st.pace_from = None
+                st.pace_from, st.eta_s = None, None
                 receive, send = ctx.Pipe(duplex=False)
                 p = ctx.Process(
                     target=_worker, args=(st.spec.model_dump_json(), nthread, send, gifs), daemon=False
@@ -199,6 +202,10 @@ def run_local(
                 conns.pop(h).close()
                 st = by_hash[h]
                 del procs[h]
+                if st.status == "RUNNING" and p.exitcode in STOP_EXIT_CODES:  # stopped before its handler
+                    st.status, st.error = "KILLED", INTERRUPTED
+                    if mark_lost(st.spec, INTERRUPTED, status="KILLED") == "FINISHED":
+                        st.status, st.error, st.iteration = "FINISHED", None, st.spec.train.iterations
                 if st.status == "RUNNING":  # died without reporting (SIGKILL, segfault, OOM)
                     st.status, st.error = "FAILED", f"worker exited with code {p.exitcode}"
                     if mark_lost(st.spec, st.error) == "FINISHED":  # it died after finishing its run

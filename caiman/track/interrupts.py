@@ -33,7 +33,7 @@ def interrupt(signum: int | None = None, frame: object = None) -> None:
 @contextlib.contextmanager
 def held() -> Iterator[None]:
     """Hold interrupts on the main thread until the block ends (blocks nest), then raise one that came:
-    for store calls, and for a pair of them that must not be split (a FAILED tag and status)."""
+    for store calls, and for a pair of them that must not be split (an error tag and the FAILED or KILLED status)."""
     global _depth, _pending
     if threading.current_thread() is not threading.main_thread():
         yield
