@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 import urllib.request
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -135,13 +136,7 @@ def _driver_training_two_runs(tmp_path: Path, monkeypatch):
 )
 def test_driver_signal_stops_cleanly_and_a_rerun_completes(tmp_path: Path, monkeypatch, sig, code) -> None:
     cmd, driver, workers = _driver_training_two_runs(tmp_path, monkeypatch)
-    try:
-        driver.send_signal(sig)
-        out, err = driver.communicate(timeout=90)
-    finally:
-        if driver.poll() is None:
-            driver.kill()
-            driver.wait()
+    out, err = _output(driver, 90, lambda: driver.send_signal(sig))
     assert driver.returncode == code, out + err
     assert f"interrupted by {sig.name}" in err and "Traceback" not in err
     assert "2 killed" in out and "failed" not in out  # stopped, not broken
@@ -164,14 +159,7 @@ def test_a_stop_signal_to_the_workers_alone_marks_their_runs_killed_not_failed(
     """SIGTERM to the workers, not their driver: each run ends KILLED "interrupted", resumable, and is
     not retried as a failure would be (--retries is 1); the sweep exits 1, naming both."""
     cmd, driver, workers = _driver_training_two_runs(tmp_path, monkeypatch)
-    try:
-        for w in workers:
-            os.kill(w, signal.SIGTERM)
-        out, err = driver.communicate(timeout=120)
-    finally:
-        if driver.poll() is None:
-            driver.kill()
-            driver.wait()
+    out, err = _output(driver, 120, lambda: [os.kill(w, signal.SIGTERM) for w in workers])
     assert driver.returncode == 1, out + err
     assert "2 killed" in out and "failed" not in out and "Traceback" not in err, out + err
     from caiman.track.query import experiment_runs
@@ -212,6 +200,18 @@ def test_workers_do_not_outlive_a_sigkilled_driver(tmp_path: Path, monkeypatch) 
     for r in stopped:
         kept = load_checkpoint(run_checkpoint(tmp_path / ".caiman" / "runs", r.hash))
         assert r.iteration <= kept["iteration"] < LONG
+
+
+def _output(driver: subprocess.Popen, timeout: float, act: Callable[[], object]) -> tuple[str, str]:
+    """`act()`, then the driver's stdout and stderr once it exits; killed if either step fails or it
+    still runs after `timeout`."""
+    try:
+        act()
+        return driver.communicate(timeout=timeout)
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+            driver.wait()
 
 
 def _alive(pid: int) -> bool:
@@ -307,6 +307,7 @@ def test_tracking_server_that_goes_away_and_comes_back(tmp_path: Path, monkeypat
 
 WRITER = """
 import sys, torch
+from collections.abc import Callable
 from pathlib import Path
 from caiman.learn.checkpoint import atomic_torch_save
 path = Path(sys.argv[1])

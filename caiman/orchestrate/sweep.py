@@ -202,13 +202,12 @@ def run_local(
                 conns.pop(h).close()
                 st = by_hash[h]
                 del procs[h]
-                if st.status == "RUNNING" and p.exitcode in STOP_EXIT_CODES:  # stopped before its handler
-                    st.status, st.error = "KILLED", INTERRUPTED
-                    if mark_lost(st.spec, INTERRUPTED, status="KILLED") == "FINISHED":
-                        st.status, st.error, st.iteration = "FINISHED", None, st.spec.train.iterations
-                if st.status == "RUNNING":  # died without reporting (SIGKILL, segfault, OOM)
-                    st.status, st.error = "FAILED", f"worker exited with code {p.exitcode}"
-                    if mark_lost(st.spec, st.error) == "FINISHED":  # it died after finishing its run
+                if st.status == "RUNNING":  # died without reporting (SIGKILL, segfault, OOM, or a
+                    # stop signal before its handler was installed: KILLED)
+                    stopped = p.exitcode in STOP_EXIT_CODES
+                    st.status = "KILLED" if stopped else "FAILED"
+                    st.error = INTERRUPTED if stopped else f"worker exited with code {p.exitcode}"
+                    if mark_lost(st.spec, st.error, status=st.status) == "FINISHED":  # after finishing
                         st.status, st.error, st.iteration = "FINISHED", None, st.spec.train.iterations
                 if st.status == "FAILED" and st.attempts <= retries:
                     st.status = "PENDING"
